@@ -1,0 +1,255 @@
+"""Loading model files: the embedded open models and official SMPL-family / FLAME files.
+
+Official files come as Python pickles (``.pkl``, chumpy inside: read through
+:mod:`._pickle`'s restricted unpickler) or ``.npz`` (read with
+``allow_pickle=False``). The family is detected from the keys and the joint
+count: 24 joints SMPL, 52 SMPL-H, 55 SMPL-X, 5 FLAME.
+"""
+
+from __future__ import annotations
+
+import logging
+import zipfile
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import ModelError, ModelFormatError
+from ._joint_names import FLAME_JOINTS, SMPL_JOINTS, SMPLH_JOINTS, SMPLX_JOINTS
+from ._model import BodyModel, HeadModel, ModelData
+from ._pickle import safe_load_pickle
+
+log = logging.getLogger(__name__)
+
+__all__ = ["load_open_body", "load_open_head", "load_official", "model_file", "OFFICIAL_KEYS"]
+
+OPEN_LICENCE = "CC0-1.0 (MakeHuman/MPFB2 assets, via the anny 0.6.2 wheel, Apache-2.0)"
+OFFICIAL_KEYS = ("v_template", "shapedirs", "J_regressor", "weights", "kintree_table", "f")
+_FAMILY_BY_JOINTS = {24: "smpl", 52: "smplh", 55: "smplx", 5: "flame"}
+_JOINT_NAMES = {"smpl": SMPL_JOINTS, "smplh": SMPLH_JOINTS, "smplx": SMPLX_JOINTS, "flame": FLAME_JOINTS}
+#: Expression components stacked after the shape ones in official shapedirs.
+_EXPRESSION_SPLIT = {("smplx", 400): 300, ("smplx", 20): 10, ("flame", 400): 300, ("flame", 200): 100}
+
+
+def model_file(name: str) -> Path:
+    """Path of an embedded model file (``fiton_usd/data/models/NAME``)."""
+    return Path(str(resources.files("fiton_usd") / "data" / "models" / name))
+
+
+def _open_npz(path: Path) -> dict:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except FileNotFoundError as exc:
+        raise ModelError(
+            f"embedded model file {path} is missing; reinstall fiton-usd or run "
+            "`python tools/derive_open_models.py`"
+        ) from exc
+
+
+def _csr(dense: np.ndarray) -> sp.csr_matrix:
+    return sp.csr_matrix(dense.astype(np.float64))
+
+
+def _skin_matrix(indices: np.ndarray, weights: np.ndarray, num_joints: int) -> sp.csr_matrix:
+    rows = np.repeat(np.arange(len(indices)), indices.shape[1])
+    m = sp.csr_matrix((weights.ravel().astype(np.float64), (rows, indices.ravel())),
+                      shape=(len(indices), num_joints))
+    m.eliminate_zeros()
+    return m
+
+
+def load_open_body() -> BodyModel:
+    """The embedded open body (13,380 vertices, 53 joints, 32 shape components)."""
+    z = _open_npz(model_file("open-body.npz"))
+    nb = int(z["num_body_vertices"])
+    a, b = (int(x) for x in z["eye_point_range"])
+    joint_names = tuple(str(n) for n in z["joint_names"])
+    skin = _skin_matrix(z["skin_joint_indices"], z["skin_joint_weights"], len(joint_names))
+    # eyes follow the head joint rigidly
+    head = joint_names.index(str(z["eye_joint"]))
+    eye_rows = sp.csr_matrix((np.ones(b - a), (np.arange(b - a), np.full(b - a, head))),
+                             shape=(b - a, len(joint_names)))
+    data = ModelData(
+        name="open-body",
+        family="open-body",
+        licence=OPEN_LICENCE,
+        source="embedded: fiton_usd/data/models/open-body.npz",
+        template=z["template"],
+        num_vertices=nb,
+        faces=z["quads"],
+        shapedirs=z["shapedirs"],
+        joint_names=joint_names,
+        parents=z["parents"].astype(np.int32),
+        joint_regressor=_csr(z["joint_regressor"]),
+        skin_weights=sp.vstack([skin, eye_rows]).tocsr(),
+        uv=z["uv"],
+        face_uv_indices=z["quad_uv_indices"],
+        eye_range=(a, b),
+        eye_faces=z["eye_faces"],
+        eye_face_uv_indices=z["eye_face_uv_indices"],
+        mirror=z["mirror"],
+        neck_loop=z["neck_loop"],
+        extras={
+            "phenotype_targets": [str(t) for t in z["phenotype_targets"]],
+            "phenotype_projection": z["phenotype_projection"],
+            "phenotype_projection_offset": z["phenotype_projection_offset"],
+            "shape_std_m": z["shape_std_m"],
+            "shape_explained_variance": z["shape_explained_variance"],
+            "tail_regressor": _csr(z["tail_regressor"]),
+            "source_vertex_ids": z["source_vertex_ids"],
+        },
+    )
+    return BodyModel(data, phenotype_loader=lambda: _open_npz(model_file("open-body-phenotype.npz")))
+
+
+def load_open_head() -> HeadModel:
+    """The embedded open head (head and neck of the open body, 48 identity, 52 ARKit units)."""
+    z = _open_npz(model_file("open-head.npz"))
+    nh = int(z["num_head_vertices"])
+    a, b = (int(x) for x in z["eye_point_range"])
+    joint_names = tuple(str(n) for n in z["joint_names"])
+    data = ModelData(
+        name="open-head",
+        family="open-head",
+        licence=OPEN_LICENCE,
+        source="embedded: fiton_usd/data/models/open-head.npz",
+        template=z["template"],
+        num_vertices=nh,
+        faces=z["quads"],
+        shapedirs=z["identity_dirs"],
+        expression_dirs=z["expression_dirs"],
+        expression_names=tuple(str(n) for n in z["expression_names"]),
+        joint_names=joint_names,
+        parents=z["parents"].astype(np.int32),
+        joint_regressor=_csr(z["joint_regressor"]),
+        skin_weights=_skin_matrix(z["skin_joint_indices"], z["skin_joint_weights"], len(joint_names)),
+        uv=z["uv"],
+        face_uv_indices=z["quad_uv_indices"],
+        eye_range=(a, b),
+        eye_faces=z["eye_faces"],
+        eye_face_uv_indices=z["eye_face_uv_indices"],
+        mirror=z["mirror"],
+        neck_loop=z["neck_loop"],
+        extras={
+            "body_vertex_ids": z["body_vertex_ids"],
+            "identity_std_m": z["identity_std_m"],
+            "identity_explained_variance": z["identity_explained_variance"],
+            "source_vertex_ids": z["source_vertex_ids"],
+        },
+    )
+    return HeadModel(data)
+
+
+# ---------------------------------------------------------------------- official files
+def _read_official(path: Path) -> dict:
+    suffix = path.suffix.lower()
+    if suffix == ".pkl":
+        obj = safe_load_pickle(path)
+        if not isinstance(obj, dict):
+            raise ModelFormatError(f"{path}: the pickle holds a {type(obj).__name__}, not a model dict")
+        return obj
+    if suffix == ".npz":
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                return {k: z[k] for k in z.files}
+        except (zipfile.BadZipFile, ValueError, OSError) as exc:
+            raise ModelFormatError(f"{path}: not a readable .npz archive ({exc})") from exc
+    raise ModelError(f"{path}: unknown model file type {suffix!r}; expected .pkl or .npz")
+
+
+def _array(d: dict, key: str, path: Path, ndim: int) -> np.ndarray:
+    value = d[key]
+    if sp.issparse(value):
+        value = value.toarray()
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ModelFormatError(f"{path}: key {key!r} is not numeric ({type(value).__name__})") from exc
+    if arr.ndim != ndim:
+        raise ModelFormatError(f"{path}: key {key!r} must have {ndim} axes, got shape {arr.shape}")
+    return arr
+
+
+def load_official(path: str | Path) -> BodyModel | HeadModel:
+    """Load an official SMPL / SMPL-H / SMPL-X (``.pkl``/``.npz``) or FLAME (``.pkl``) file.
+
+    Raises:
+        ModelError: the file does not exist or has an unknown type.
+        ModelFormatError: keys are missing (the message names them) or arrays
+            have the wrong shapes.
+        UnsafePickleError: the pickle names a global outside the allow-list.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"model file {str(path)!r} does not exist")
+    d = _read_official(path)
+    missing = [k for k in OFFICIAL_KEYS if k not in d]
+    if missing:
+        raise ModelFormatError(
+            f"{path}: not an SMPL-family or FLAME model: missing keys {missing} "
+            f"(a model file has {list(OFFICIAL_KEYS)})"
+        )
+    template = _array(d, "v_template", path, 2)
+    nv = template.shape[0]
+    if template.shape[1] != 3:
+        raise ModelFormatError(f"{path}: v_template must have shape (V, 3), got {template.shape}")
+    regressor = _array(d, "J_regressor", path, 2)
+    nj = regressor.shape[0]
+    family = _FAMILY_BY_JOINTS.get(nj)
+    if family is None:
+        raise ModelFormatError(
+            f"{path}: J_regressor has {nj} joints; known layouts: "
+            + ", ".join(f"{n} ({f})" for n, f in _FAMILY_BY_JOINTS.items())
+        )
+    checks = {
+        "J_regressor": (regressor, (nj, nv)),
+        "weights": (_array(d, "weights", path, 2), (nv, nj)),
+        "kintree_table": (_array(d, "kintree_table", path, 2), (2, nj)),
+        "f": (_array(d, "f", path, 2), (None, 3)),
+    }
+    shapedirs = _array(d, "shapedirs", path, 3)
+    checks["shapedirs"] = (shapedirs, (nv, 3, None))
+    posedirs = None
+    if "posedirs" in d:
+        posedirs = _array(d, "posedirs", path, 3)
+        checks["posedirs"] = (posedirs, (nv, 3, 9 * (nj - 1)))
+    for key, (arr, want) in checks.items():
+        if any(w is not None and w != g for w, g in zip(want, arr.shape, strict=True)):
+            shown = tuple("N" if w is None else w for w in want)
+            raise ModelFormatError(f"{path}: {key} must have shape {shown}, got {arr.shape}")
+    weights = checks["weights"][0]
+    parents = checks["kintree_table"][0][0].astype(np.int64)
+    parents[0] = -1
+    parents = np.where(parents > nj, -1, parents).astype(np.int32)
+    if np.any(parents[1:] >= np.arange(1, nj)):
+        raise ModelFormatError(f"{path}: kintree_table lists a parent after its child")
+    split = _EXPRESSION_SPLIT.get((family, shapedirs.shape[2]))
+    expression_dirs = None
+    if split is not None:
+        shapedirs, expression_dirs = shapedirs[:, :, :split], shapedirs[:, :, split:]
+    rowsum = weights.sum(axis=1, keepdims=True)
+    skin = sp.csr_matrix(weights / np.where(rowsum > 0, rowsum, 1.0))
+    faces = checks["f"][0].astype(np.int32)
+    if faces.size and (faces.min() < 0 or faces.max() >= nv):
+        raise ModelFormatError(f"{path}: f indexes vertices outside 0..{nv - 1}")
+    data = ModelData(
+        name=path.stem,
+        family=family,
+        licence="as licensed by the model's owner (SMPL/FLAME: non-commercial)",
+        source=str(path),
+        template=template,
+        num_vertices=nv,
+        faces=faces,
+        shapedirs=shapedirs,
+        expression_dirs=expression_dirs,
+        joint_names=_JOINT_NAMES[family],
+        parents=parents,
+        joint_regressor=sp.csr_matrix(regressor),
+        skin_weights=skin,
+        posedirs=None if posedirs is None else posedirs.reshape(nv * 3, -1).T.copy(),
+    )
+    log.info("loaded %s model from %s", family, path)
+    return HeadModel(data) if family == "flame" else BodyModel(data)

@@ -1,0 +1,149 @@
+"""Safe loading of official SMPL / FLAME pickles, which hold chumpy and scipy.sparse objects.
+
+A pickle is a program: ``pickle.load`` on an untrusted file runs whatever
+callables it names. :func:`safe_load_pickle` runs it with an unpickler whose
+``find_class`` answers only from an allow-list: numpy's array reconstruction,
+and stand-ins for ``chumpy.Ch`` and the scipy.sparse matrices that only record
+their state. Any other global (``os.system``, ``builtins.eval``, …) raises
+:class:`~fiton_usd.errors.UnsafePickleError` before it is called, so nothing of
+the file's choosing is executed. The stand-ins are converted to numpy arrays and
+scipy sparse matrices afterwards.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+import pickle
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import UnsafePickleError
+
+try:  # numpy >= 2
+    from numpy._core import multiarray as _multiarray
+except ModuleNotFoundError:  # numpy 1.x
+    from numpy.core import multiarray as _multiarray
+
+log = logging.getLogger(__name__)
+
+__all__ = ["safe_load_pickle", "safe_loads_pickle"]
+
+
+class _Recorded:
+    """A stand-in object: keeps what the pickle sets, runs nothing."""
+
+    def __init__(self, *args: Any) -> None:
+        self.args = args
+        self.state: Any = None
+
+    def __setstate__(self, state: Any) -> None:
+        self.state = state
+
+
+class _Chumpy(_Recorded):
+    """Stand-in for ``chumpy.ch.Ch`` (and chumpy's reordering nodes): the value is ``x``."""
+
+
+class _Sparse(_Recorded):
+    """Stand-in for a scipy.sparse matrix of format ``fmt``."""
+
+    fmt = "csc"
+
+
+def _sparse_class(fmt: str) -> type:
+    return type(f"_Sparse_{fmt}", (_Sparse,), {"fmt": fmt})
+
+
+def _reconstructor(cls: type, base: type, state: Any) -> Any:
+    """``copy_reg._reconstructor`` restricted to our stand-ins (used by Python 2 pickles)."""
+    if not (isinstance(cls, type) and issubclass(cls, _Recorded)) or base is not object:
+        raise UnsafePickleError(f"refused to reconstruct {cls!r} from {base!r}")
+    return cls()
+
+
+def _newobj(cls: type, *args: Any) -> Any:
+    if not (isinstance(cls, type) and issubclass(cls, _Recorded)):
+        raise UnsafePickleError(f"refused to create {cls!r}")
+    return cls(*args)
+
+
+_SPARSE_FORMATS = ("csc", "csr", "coo")
+_ALLOWED: dict[tuple[str, str], Any] = {
+    ("copy_reg", "_reconstructor"): _reconstructor,
+    ("copyreg", "_reconstructor"): _reconstructor,
+    ("copyreg", "__newobj__"): _newobj,
+    ("__builtin__", "object"): object,
+    ("builtins", "object"): object,
+    ("numpy", "ndarray"): np.ndarray,
+    ("numpy", "dtype"): np.dtype,
+    ("chumpy.ch", "Ch"): _Chumpy,
+    ("chumpy.reordering", "Select"): _Chumpy,
+    ("chumpy.reordering", "transpose"): _Chumpy,
+}
+for _module in ("numpy.core.multiarray", "numpy._core.multiarray"):
+    _ALLOWED[(_module, "_reconstruct")] = _multiarray._reconstruct
+    _ALLOWED[(_module, "scalar")] = _multiarray.scalar
+for _fmt in _SPARSE_FORMATS:
+    _cls = _sparse_class(_fmt)
+    for _module in (f"scipy.sparse.{_fmt}", f"scipy.sparse._{_fmt}"):
+        _ALLOWED[(_module, f"{_fmt}_matrix")] = _cls
+        _ALLOWED[(_module, f"{_fmt}_array")] = _cls
+
+
+class _RestrictedUnpickler(pickle.Unpickler):
+    def __init__(self, file: io.BufferedIOBase, source: str) -> None:
+        super().__init__(file, encoding="latin1")
+        self.source = source
+
+    def find_class(self, module: str, name: str) -> Any:
+        try:
+            return _ALLOWED[(module, name)]
+        except KeyError:
+            raise UnsafePickleError(
+                f"{self.source}: refused to load global {module}.{name}; official SMPL/FLAME "
+                "files only hold numpy, chumpy and scipy.sparse objects, so this file is "
+                "either not a model or has been tampered with (nothing in it was executed)"
+            ) from None
+
+
+def _convert(obj: Any) -> Any:
+    """Replace stand-ins by numpy / scipy values, recursively through dicts and lists."""
+    if isinstance(obj, _Chumpy):
+        state = obj.state if isinstance(obj.state, dict) else {}
+        if "x" in state:
+            return np.asarray(_convert(state["x"]))
+        if "a" in state:  # reordering node over another Ch
+            return np.asarray(_convert(state["a"]))
+        raise UnsafePickleError("a chumpy object in the pickle carries no value ('x')")
+    if isinstance(obj, _Sparse):
+        state = obj.state if isinstance(obj.state, dict) else {}
+        shape = state.get("_shape", state.get("shape"))
+        if obj.fmt == "coo":
+            return sp.coo_matrix((state["data"], (state["row"], state["col"])), shape=shape).tocsr()
+        make = sp.csc_matrix if obj.fmt == "csc" else sp.csr_matrix
+        return make((state["data"], state["indices"], state["indptr"]), shape=shape)
+    if isinstance(obj, dict):
+        return {(k.decode() if isinstance(k, bytes) else k): _convert(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return type(obj)(_convert(v) for v in obj)
+    return obj
+
+
+def safe_loads_pickle(data: bytes, source: str = "<bytes>") -> Any:
+    """Unpickle ``data`` with the allow-list above; see the module docstring."""
+    obj = _RestrictedUnpickler(io.BytesIO(data), source).load()
+    return _convert(obj)
+
+
+def safe_load_pickle(path: str | Path) -> Any:
+    """Unpickle the file at ``path`` with the allow-list above.
+
+    Raises:
+        UnsafePickleError: the pickle names a global outside the allow-list.
+    """
+    path = Path(path)
+    return safe_loads_pickle(path.read_bytes(), str(path))
