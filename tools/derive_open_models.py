@@ -44,7 +44,6 @@ sys.path.insert(0, str(ROOT))
 
 from fiton_usd._atomic import atomic_write_bytes  # noqa: E402
 from fiton_usd.constants import (  # noqa: E402
-    ADULT_AGE_YEARS,
     HM08_BODY_VERTEX_COUNT,
     MAKEHUMAN_GROUND_Y,
     MAKEHUMAN_UNIT_IN_METRES,
@@ -53,8 +52,7 @@ from fiton_usd.constants import (  # noqa: E402
 )
 from fiton_usd.models import _topology as topo  # noqa: E402
 from fiton_usd.models.phenotype import (  # noqa: E402
-    PHENOTYPE_NAMES,
-    age_from_years,
+    sample_adult_phenotypes,
     target_weights,
 )
 
@@ -249,16 +247,6 @@ def _normalise_zip(data: bytes) -> bytes:
 
 
 # --------------------------------------------------------------------------- main
-def sample_adult_phenotypes(rng: np.random.Generator, n: int) -> np.ndarray:
-    """Adult phenotypes: every macro uniform over MakeHuman's range, age 18–80 years."""
-    ph = np.empty((n, len(PHENOTYPE_NAMES)))
-    ph[:, 0] = rng.uniform(0, 1, n)
-    ph[:, 1] = age_from_years(rng.uniform(*ADULT_AGE_YEARS, n))
-    ph[:, 2:6] = rng.uniform(0, 1, (n, 4))
-    ph[:, 6:9] = rng.dirichlet((1.0, 1.0, 1.0), n)
-    return ph
-
-
 def macro_target_names(data: AnnyData) -> list[str]:
     ages = ("child", "young", "old")  # baby targets are not needed from 11 years on
     mus = ("minmuscle", "averagemuscle", "maxmuscle")
@@ -540,7 +528,9 @@ def main(argv: list[str] | None = None) -> int:
             local_w[:, idx[0]] = np.clip(-u[:, m], 0, None)
         else:
             local_w[:, idx[0]] = np.abs(u[:, m])
-    head_samples = macro_head + np.einsum("bt,tpc->bpc", local_w, local_targets)
+    local_part = np.einsum("bt,tpc->bpc", local_w, local_targets)
+    # centre the local part so that identity zero is exactly the open body's mean head
+    head_samples = macro_head + (local_part - local_part.mean(axis=0))
     hmean, hbasis, hstd, hratio = pca(head_samples.reshape(len(head_samples), -1), NUM_IDENTITY)
     head_template = hmean.reshape(nhp, 3)
     identity_dirs = (hbasis * hstd[:, None]).T.reshape(nhp, 3, NUM_IDENTITY)
@@ -552,7 +542,10 @@ def main(argv: list[str] | None = None) -> int:
     expr_full = np.stack([
         parse_target(data.read(f"faceunits01/targets/faceunits/{n}.target"), nv) for n in expr_names
     ])
+    # offsets the cut drops: helper geometry (teeth, tongue, lashes) and a few neck vertices
     outside = np.setdiff1d(np.flatnonzero(np.abs(expr_full).sum(axis=(0, 2)) > 0), head_point_ids)
+    outside_body = outside[outside < nb]
+    dropped_mm = float(np.abs(to_metres(expr_full[:, outside_body], offsets=True)).max() * 1000) if len(outside_body) else 0.0
     expression_dirs = to_metres(expr_full[:, head_point_ids], offsets=True).transpose(1, 2, 0)
 
     # head joints and weights (default rig, each bone folded into its nearest head joint)
@@ -640,7 +633,9 @@ def main(argv: list[str] | None = None) -> int:
             "explained_variance": float(hratio[:NUM_IDENTITY].sum()),
             "local_targets": len(local_names), "modifiers": len(modifiers),
             "expressions": len(expr_names),
-            "expression_vertices_outside_head": int(len(outside)),
+            "expression_points_outside_cut": int(len(outside)),
+            "expression_body_vertices_outside_cut": int(len(outside_body)),
+            "expression_offset_dropped_max_mm": round(dropped_mm, 3),
         },
         "bytes": {"open-body.npz": size_body, "open-body-phenotype.npz": size_phen,
                   "open-head.npz": size_head},

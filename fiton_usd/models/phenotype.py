@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ..constants import MAKEHUMAN_AGE_ANCHORS
+from ..constants import ADULT_AGE_YEARS, MAKEHUMAN_AGE_ANCHORS
 from ..errors import InputError, ShapeError
 
 log = logging.getLogger(__name__)
@@ -31,6 +31,7 @@ __all__ = [
     "target_weights",
     "age_from_years",
     "years_from_age",
+    "sample_adult_phenotypes",
 ]
 
 #: Order of the columns of a phenotype array.
@@ -165,3 +166,17 @@ def target_weights(phenotype: np.ndarray, targets: Sequence[str]) -> np.ndarray:
             col = col * factors[label]
         out[:, t] = col
     return out
+
+
+def sample_adult_phenotypes(rng: np.random.Generator, n: int) -> np.ndarray:
+    """``(n, 9)`` adult phenotypes: macros uniform over MakeHuman's range, age 18–80 years.
+
+    The ethnic weights are Dirichlet(1, 1, 1). This is the distribution the open
+    body's PCA shape space is learned from.
+    """
+    ph = np.empty((n, len(PHENOTYPE_NAMES)))
+    ph[:, 0] = rng.uniform(0.0, 1.0, n)
+    ph[:, 1] = age_from_years(rng.uniform(*ADULT_AGE_YEARS, n))
+    ph[:, 2:6] = rng.uniform(0.0, 1.0, (n, 4))
+    ph[:, 6:9] = rng.dirichlet((1.0, 1.0, 1.0), n)
+    return ph

@@ -1,0 +1,1 @@
+"""The ``fiton`` command line: one module per subcommand, wired in ``main``."""

@@ -1,0 +1,68 @@
+"""``fiton mesh``: write a model's mesh for given shape, phenotype and pose as OBJ or PLY."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+
+import numpy as np
+
+from ..errors import InputError
+from ._args import float_list, key_values
+
+log = logging.getLogger(__name__)
+
+HELP = "write a model's mesh (shape or phenotype applied, rest pose) as OBJ or PLY"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser("mesh", help=HELP, description=HELP + ".",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--model", default="open-body", help="model name or official model file")
+    p.add_argument("--shape", type=float_list, metavar="V1,V2,…",
+                   help="shape (head: identity) coefficients, in standard deviations")
+    p.add_argument("--phenotype", type=key_values, metavar="NAME=VALUE,…",
+                   help="MakeHuman phenotype values in [0, 1] (open-body only), "
+                        "e.g. gender=0.2,weight=0.7; combined with --shape by adding")
+    p.add_argument("--expression", type=key_values, metavar="NAME=VALUE,…",
+                   help="expression units of a head model, e.g. jawOpen=0.4")
+    p.add_argument("--out", required=True, help="output file (.obj or .ply)")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..export import write_mesh
+    from ..models import BodyModel, load
+
+    model = load(args.model)
+    shape = np.zeros(model.num_shape)
+    if args.shape is not None:
+        if len(args.shape) > model.num_shape:
+            raise InputError(
+                f"--shape has {len(args.shape)} values; {model.name} has {model.num_shape}"
+            )
+        shape[: len(args.shape)] = args.shape
+    if args.phenotype is not None:
+        if not isinstance(model, BodyModel):
+            raise InputError(f"--phenotype needs a body model; {model.name} is a {model.kind} model")
+        shape = shape + model.phenotype_to_shape(args.phenotype)
+    expression = None
+    if args.expression is not None:
+        names = list(model.expression_names)
+        unknown = sorted(set(args.expression) - set(names))
+        if unknown:
+            raise InputError(
+                f"--expression: unknown unit(s) {unknown} for {model.name}; valid: "
+                + (", ".join(names) if names else "none (the model has no named expressions)")
+            )
+        expression = np.zeros(len(names))
+        for k, v in args.expression.items():
+            expression[names.index(k)] = v
+    out = model.forward(shape=shape, expression=expression)
+    comment = f"fiton-usd {model.name}, metres, Y up, facing +Z\nlicence: {model.licence}"
+    write_mesh(args.out, out.vertices, model.polygons, uv=model.uv,
+               face_uv_indices=model.face_uv_indices, comment=comment)
+    height = float(np.ptp(out.vertices[:, 1]))
+    print(f"wrote {args.out}: {model.num_vertices} vertices, {len(model.polygons)} faces, "
+          f"height {height:.3f} m")
+    return 0

@@ -1,0 +1,73 @@
+"""Mesh measurements over plain arrays: inside tests, heights and girths (metres)."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from .errors import ShapeError
+
+log = logging.getLogger(__name__)
+
+__all__ = ["winding_number", "height", "girth"]
+
+
+def winding_number(points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray,
+                   *, chunk: int = 64) -> np.ndarray:
+    """Generalised winding number of ``points (N, 3)`` w.r.t. a triangle mesh.
+
+    Sum of the signed solid angles of the triangles seen from each point over 4π
+    (van Oosterom & Strackee): about 1 inside a closed, outward-oriented mesh, 0
+    outside, and still well-behaved where the mesh has small holes (eye sockets,
+    mouth), which is why it is used instead of ray parity.
+
+    Returns:
+        ``(N,) float64``.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise ShapeError(f"points must have shape (N, 3), got {points.shape}")
+    tri = np.asarray(vertices, dtype=np.float64)[np.asarray(triangles)]  # (F, 3, 3)
+    out = np.empty(len(points))
+    for start in range(0, len(points), chunk):
+        p = points[start:start + chunk]
+        r = tri[None] - p[:, None, None]  # (n, F, 3, 3)
+        a, b, c = r[:, :, 0], r[:, :, 1], r[:, :, 2]
+        la, lb, lc = (np.linalg.norm(x, axis=-1) for x in (a, b, c))
+        det = np.einsum("nfi,nfi->nf", a, np.cross(b, c))
+        denom = (la * lb * lc + np.einsum("nfi,nfi->nf", a, b) * lc
+                 + np.einsum("nfi,nfi->nf", b, c) * la + np.einsum("nfi,nfi->nf", c, a) * lb)
+        out[start:start + chunk] = 2.0 * np.arctan2(det, denom).sum(axis=1) / (4.0 * np.pi)
+    return out
+
+
+def height(vertices: np.ndarray) -> float:
+    """Extent along y (the up axis) of ``vertices (V, 3)``, metres."""
+    return float(np.ptp(np.asarray(vertices)[:, 1]))
+
+
+def girth(vertices: np.ndarray, triangles: np.ndarray, y: float, *, max_abs_x: float = 0.2) -> float:
+    """Circumference at height ``y``: perimeter of the convex hull of the mesh's section.
+
+    Only the section within ``|x| <= max_abs_x`` counts, which keeps the arms of an
+    A-pose out of a chest, waist or hip measurement (a tape measure also spans
+    concavities, hence the convex hull).
+    """
+    from scipy.spatial import ConvexHull
+
+    v = np.asarray(vertices, dtype=np.float64)
+    tri = v[np.asarray(triangles)]
+    d = tri[..., 1] - y
+    crossing = (d.min(axis=1) < 0) & (d.max(axis=1) > 0)
+    pts = []
+    for t, dd in zip(tri[crossing], d[crossing], strict=True):
+        for i, j in ((0, 1), (1, 2), (2, 0)):
+            if dd[i] * dd[j] < 0:
+                s = dd[i] / (dd[i] - dd[j])
+                pts.append(t[i] + s * (t[j] - t[i]))
+    pts = np.array(pts).reshape(-1, 3)
+    pts = pts[np.abs(pts[:, 0]) <= max_abs_x][:, [0, 2]]
+    if len(pts) < 3:
+        return 0.0
+    return float(ConvexHull(pts).area)  # in 2-D, "area" is the perimeter
