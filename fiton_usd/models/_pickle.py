@@ -71,6 +71,13 @@ def _newobj(cls: type, *args: Any) -> Any:
     return cls(*args)
 
 
+def _encode(text: str, encoding: str = "utf-8") -> bytes:
+    """``_codecs.encode`` as protocol-2 pickles use it for bytes: text codecs only."""
+    if encoding.lower().replace("_", "-") not in ("latin1", "latin-1", "utf-8", "utf8", "ascii"):
+        raise UnsafePickleError(f"refused codec {encoding!r} in _codecs.encode")
+    return text.encode(encoding)
+
+
 _SPARSE_FORMATS = ("csc", "csr", "coo")
 _ALLOWED: dict[tuple[str, str], Any] = {
     ("copy_reg", "_reconstructor"): _reconstructor,
@@ -78,6 +85,7 @@ _ALLOWED: dict[tuple[str, str], Any] = {
     ("copyreg", "__newobj__"): _newobj,
     ("__builtin__", "object"): object,
     ("builtins", "object"): object,
+    ("_codecs", "encode"): _encode,
     ("numpy", "ndarray"): np.ndarray,
     ("numpy", "dtype"): np.dtype,
     ("chumpy.ch", "Ch"): _Chumpy,
