@@ -95,7 +95,7 @@ def _check_ranges(phenotype: np.ndarray) -> None:
         bad = (col < lo - 1e-9) | (col > hi + 1e-9) | ~np.isfinite(col)
         if np.any(bad):
             raise InputError(
-                f"phenotype {name}={col[bad][0]!r} is outside [{lo}, {hi}]"
+                f"phenotype {name}={float(col[bad][0])!r} is outside [{lo}, {hi}]"
                 + (" (the open model starts at MakeHuman's child anchor, 11 years)"
                    if name == "age" else "")
             )
