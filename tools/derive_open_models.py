@@ -69,6 +69,27 @@ HEAD_JOINTS = {"neck": "neck01", "head": "head", "jaw": "jaw", "eye_l": "eye.L",
 HEAD_PARENTS = {"neck": -1, "head": 0, "jaw": 1, "eye_l": 1, "eye_r": 1}
 
 
+NOTICE = """# The open default models: where they come from
+
+`open-body.npz`, `open-body-phenotype.npz` and `open-head.npz` are derived by
+`tools/derive_open_models.py` from the MakeHuman / MPFB2 assets as shipped
+under `anny/data/` in the PyPI wheel `{wheel}` (sha256 `{sha}`).
+
+- The MakeHuman/MPFB2 assets (base mesh hm08, targets, rigs, weights, mirror
+  map) are released under CC0 1.0: see `LICENSE-MPFB2.md`.
+- The 52 ARKit face units (`faceunits01`) and the packaging are part of the
+  `anny` package, Apache License 2.0, Copyright (C) 2025 NAVER Corporation:
+  see `LICENSE-anny.txt`. fiton-usd never imports `anny` or `torch`; only the
+  data files are read.
+- The derived arrays (PCA bases, regressors, cuts) are ours, Apache-2.0 like
+  fiton-usd.
+
+SMPL, SMPL-H, SMPL-X and FLAME are not included: they are licensed for
+non-commercial use by their owners; load your own files with
+`fiton_usd.models.load(PATH)`.
+"""
+
+
 # --------------------------------------------------------------------------- data access
 class AnnyData:
     """Read-only access to ``anny/data/`` inside the wheel (never extracted, never imported)."""
@@ -613,8 +634,11 @@ def main(argv: list[str] | None = None) -> int:
     )
 
     # ---- licences and provenance
-    mpfb_licence = data.read("mpfb2/LICENSE.md").decode()
-    atomic_write_bytes(args.out / "LICENSE-MPFB2.md", mpfb_licence.encode())
+    atomic_write_bytes(args.out / "LICENSE-MPFB2.md", data.read("mpfb2/LICENSE.md"))
+    # the package's own licence sits in its dist-info, the one file read outside anny/data/
+    licence_name = next(n for n in data.zip.namelist() if n.endswith(".dist-info/licenses/LICENSE"))
+    atomic_write_bytes(args.out / "LICENSE-anny.txt", data.zip.read(licence_name))
+    atomic_write_bytes(args.out / "NOTICE.md", NOTICE.format(wheel=wheel.name, sha=wheel_sha).encode())
     record = {
         "source": {"wheel": wheel.name, "sha256": wheel_sha, "read": "anny/data/ only"},
         "seed": args.seed,

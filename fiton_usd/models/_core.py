@@ -15,6 +15,10 @@ import scipy.sparse as sp
 
 log = logging.getLogger(__name__)
 
+#: Blended-map entries per block of points in :func:`lbs` (2.4 MB of float32:
+#: cache-sized; a single block for small batches, where slicing would cost more).
+_SKIN_BLOCK_ENTRIES = 600_000
+
 __all__ = [
     "rodrigues",
     "rigid_transforms",
@@ -127,16 +131,21 @@ def lbs(
         points = points.copy()
         points[:num_posed] += (posedirs @ features.T).reshape(num_posed, 3, batch)
     posed_joints, skinning = rigid_transforms(rotations, rest_joints, parents)
-    # 4. Blend the joints' affine maps per point (columns of the 3x4 maps, batch last) ...
+    # 4. Blend the joints' affine maps per point (columns of the 3x4 maps, batch last)
+    #    and apply them, x' = c0 x + c1 y + c2 z + c3, a block of points at a time so
+    #    the blended maps stay in cache instead of filling a (V, 12, B) array.
     num_joints = skinning.shape[1]
     columns = skinning.transpose(1, 3, 2, 0).reshape(num_joints, 12 * batch)
-    blended = np.asarray(skin_weights @ columns).reshape(num_skinned, 4, 3, batch)
-    # 5. ... and apply them: x' = c0 x + c1 y + c2 z + c3.
-    out = blended[:, 3].copy()
-    term = np.empty_like(out)
-    for k in range(3):
-        np.multiply(blended[:, k], points[:, k: k + 1], out=term)
-        out += term
+    out = np.empty((num_skinned, 3, batch), dtype=points.dtype)
+    rows = max(64, _SKIN_BLOCK_ENTRIES // (12 * batch))
+    for start in range(0, num_skinned, rows):
+        stop = min(start + rows, num_skinned)
+        weights = skin_weights if rows >= num_skinned else skin_weights[start:stop]
+        blended = np.asarray(weights @ columns).reshape(stop - start, 4, 3, batch)
+        block = out[start:stop]
+        np.copyto(block, blended[:, 3])
+        for k in range(3):
+            block += blended[:, k] * points[start:stop, k: k + 1]
     vertices = out.transpose(2, 0, 1)
     if translation is not None:
         vertices = vertices + translation[:, None]
