@@ -27,6 +27,7 @@ bench: setup
 	$(BIN)/python tools/bench_models.py
 
 eval: setup
+	$(BIN)/python tools/eval_models.py
 	$(BIN)/python -m pytest -q -m slow -p no:cacheprovider
 
 lint: setup

@@ -43,6 +43,7 @@ def test_models_describes_an_official_file(smpl_file, capsys):
     (["mesh", "--expression", "jawOpen=1", "--out", "x.obj"], "unknown unit"),
     (["mesh", "--phenotype", "shoe=3", "--out", "x.obj"], "valid: gender, age"),
     (["mesh", "--phenotype", "age=0.05", "--out", "x.obj"], "outside"),
+    (["models", "missing.pkl"], "does not exist"),
 ])
 def test_bad_input_exits_2_with_a_message_naming_it(argv, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -86,3 +87,27 @@ def test_version_and_help_run_as_a_program():
     helped = subprocess.run([sys.executable, "-m", "fiton_usd.cli.main", "--help"],
                             capture_output=True, text=True, check=True)
     assert "models" in helped.stdout and "mesh" in helped.stdout
+
+
+def test_a_file_that_is_not_a_model_exits_2_naming_the_missing_keys(tmp_path, capsys):
+    path = tmp_path / "mesh_only.npz"
+    np.savez(path, v_template=np.zeros((3, 3)), f=np.zeros((1, 3)))
+    assert main(["models", str(path)]) == 2
+    assert "missing keys ['shapedirs', 'J_regressor', 'weights', 'kintree_table']" in capsys.readouterr().err
+
+
+def test_a_malicious_pickle_exits_2_and_runs_nothing(tmp_path, capsys):
+    import os
+    import pickle
+
+    marker = tmp_path / "ran"
+
+    class Payload:
+        def __reduce__(self):
+            return (os.system, (f"touch {marker}",))
+
+    path = tmp_path / "SMPL_MALE.pkl"
+    path.write_bytes(pickle.dumps(Payload(), protocol=2))
+    assert main(["models", str(path)]) == 2
+    assert "refused to load global" in capsys.readouterr().err
+    assert not marker.exists()

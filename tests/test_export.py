@@ -46,3 +46,13 @@ def test_a_failed_write_leaves_the_old_file_untouched(tmp_path):
         raise RuntimeError("interrupted")
     assert path.read_text() == "original"
     assert [p.name for p in tmp_path.iterdir()] == ["keep.txt"]
+
+
+def test_written_files_get_ordinary_permissions(tmp_path):
+    import os
+
+    path = tmp_path / "q.ply"
+    write_mesh(path, QUAD, np.array([[0, 1, 2]]))
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask

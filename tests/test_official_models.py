@@ -11,7 +11,8 @@ from fiton_usd.errors import ModelError, ModelFormatError, ShapeError
 
 def _reference(model, shape, pose, posedirs_layout):
     d = model.data
-    dirs = np.concatenate([d.shapedirs] + ([d.expression_dirs] if d.expression_dirs is not None else []), axis=2)
+    extra = [] if d.expression_dirs is None else [d.expression_dirs]
+    dirs = np.concatenate([d.shapedirs, *extra], axis=2)
     return models.lbs_reference(
         shape, pose,
         template=d.template,

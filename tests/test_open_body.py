@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from fiton_usd import geometry
 from fiton_usd.constants import SYMMETRY_TOLERANCE, WEIGHT_SUM_TOLERANCE
@@ -187,15 +186,17 @@ def test_phenotype_mapping_and_array_forms_agree(open_body):
     light = open_body.forward(shape=open_body.phenotype_to_shape({"weight": 0.0}), dtype=np.float64)
     heavy = open_body.forward(shape=open_body.phenotype_to_shape({"weight": 1.0}), dtype=np.float64)
     y = light.joints[list(open_body.joint_names).index("spine_01"), 1]
-    assert geometry.girth(heavy.vertices, open_body.faces, y) > geometry.girth(light.vertices, open_body.faces, y) + 0.1
+    girths = [geometry.girth(o.vertices, open_body.faces, y) for o in (light, heavy)]
+    assert girths[1] > girths[0] + 0.1
 
 
 def test_neck_loop_is_closed_simple_and_ordered(open_body):
     loop = open_body.neck_loop
     t = open_body.template
     assert len(np.unique(loop)) == len(loop) >= 16
-    edges = {tuple(sorted(e)) for q in open_body.polygons.tolist() for e in zip(q, q[1:] + q[:1])}
-    for a, b in zip(loop, np.roll(loop, -1)):
+    quads = open_body.polygons.tolist()
+    edges = {tuple(sorted(e)) for q in quads for e in zip(q, q[1:] + q[:1], strict=True)}
+    for a, b in zip(loop, np.roll(loop, -1), strict=True):
         assert tuple(sorted((int(a), int(b)))) in edges
     assert abs(t[loop[0], 0]) < 1e-4 and t[loop[0], 2] > t[loop, 2].mean()  # front midline
     assert t[loop[1], 0] > 0  # walks towards +x

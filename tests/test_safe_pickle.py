@@ -33,7 +33,8 @@ def test_malicious_pickle_is_refused_without_side_effects(tmp_path, payload):
     marker = tmp_path / "marker"
     path = tmp_path / "SMPL_NEUTRAL.pkl"
     path.write_bytes(pickle.dumps({"v_template": payload(marker)}, protocol=2))
-    with pytest.raises(UnsafePickleError, match=r"refused to load global (posix|os|builtins|__builtin__)\.(system|eval)"):
+    refused = r"refused to load global (posix|os|builtins|__builtin__)\.(system|eval)"
+    with pytest.raises(UnsafePickleError, match=refused):
         models.load(path)
     assert not marker.exists()
 
@@ -51,8 +52,9 @@ def test_reconstructor_cannot_build_arbitrary_classes(tmp_path):
 
 def test_numpy_arrays_and_sparse_matrices_survive(smpl_file):
     path, payload = smpl_file
-    from fiton_usd.models._pickle import safe_load_pickle
     import scipy.sparse as sp
+
+    from fiton_usd.models._pickle import safe_load_pickle
 
     d = safe_load_pickle(path)
     assert sp.issparse(d["J_regressor"]) and d["J_regressor"].shape == (24, 60)

@@ -56,7 +56,8 @@ def main(argv: list[str] | None = None) -> int:
         "forward open-body x1 float64": median_ms(
             lambda: body.forward(one_shape, one_pose, dtype=np.float64), args.repeat * 5),
         "forward open-body x100": median_ms(lambda: body.forward(shapes, poses), args.repeat),
-        "forward open-head x1 (expression)": median_ms(lambda: head.forward(expression=expr), args.repeat * 5),
+        "forward open-head x1 (expression)": median_ms(
+            lambda: head.forward(expression=expr), args.repeat * 5),
         "phenotype_to_shape x100": median_ms(
             lambda: body.phenotype_to_shape(np.tile([0.5] * 6 + [1 / 3] * 3, (100, 1))), args.repeat),
     }

@@ -291,7 +291,8 @@ class ParametricModel:
         b = int(np.prod(batch_shape, dtype=np.int64))
         coeffs = np.zeros((b, self.num_shape + self.num_expression), dtype=dtype)
         if shape is not None:
-            coeffs[:, : shape.shape[-1]] = np.broadcast_to(shape, (*batch_shape, shape.shape[-1])).reshape(b, -1)
+            k = shape.shape[-1]
+            coeffs[:, :k] = np.broadcast_to(shape, (*batch_shape, k)).reshape(b, -1)
         if expression is not None:
             k = self.num_shape
             coeffs[:, k: k + expression.shape[-1]] = np.broadcast_to(
