@@ -116,3 +116,10 @@ def test_wrong_argument_shapes_quote_expected_and_given(open_body):
 def test_missing_file_is_a_model_error(tmp_path):
     with pytest.raises(ModelError, match="does not exist"):
         models.load(tmp_path / "SMPL_MALE.pkl")
+
+
+def test_official_joint_name_lists_have_the_layout_sizes():
+    from fiton_usd.models._joint_names import FLAME_JOINTS, SMPL_JOINTS, SMPLH_JOINTS, SMPLX_JOINTS
+
+    sizes = [len(set(names)) for names in (SMPL_JOINTS, SMPLH_JOINTS, SMPLX_JOINTS, FLAME_JOINTS)]
+    assert sizes == [24, 52, 55, 5]

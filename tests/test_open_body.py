@@ -56,6 +56,14 @@ def test_every_joint_but_the_ground_root_lies_inside_the_body(open_body):
     assert abs(root[1]) < 0.01 and abs(root[0]) < 1e-6
 
 
+def test_joint_regressor_reproduces_mpfb2_rig_positions_of_the_default_human(open_body):
+    # MakeHuman's default human (every macro at 0.5), evaluated directly from the targets
+    points = open_body.evaluate_phenotype({}, include_helpers=True)
+    joints = open_body.data.joint_regressor @ points
+    expected = open_body.data.extras["mpfb2_default_joints"]
+    assert np.abs(joints - expected).max() < 1e-5  # metres: the rig strategies, exactly
+
+
 def test_joints_follow_the_shape(open_body):
     tall = open_body.phenotype_to_shape({"height": 1.0})
     short = open_body.phenotype_to_shape({"height": 0.0})

@@ -171,6 +171,12 @@ def to_metres(points_dm: np.ndarray, *, offsets: bool = False) -> np.ndarray:
     return out
 
 
+def blender_to_ours(p: list[float]) -> np.ndarray:
+    """A position of MPFB2's rig files (Blender: metres, Z up, facing -Y) in our frame."""
+    x, y, z = p
+    return np.array([x, z - MAKEHUMAN_GROUND_Y * MAKEHUMAN_UNIT_IN_METRES, -y])
+
+
 # --------------------------------------------------------------------------- rig
 def strategy_vertices(end: dict, groups: dict) -> list[int]:
     """Basemesh vertices whose mean places a bone end (MakeHuman rig strategies)."""
@@ -466,6 +472,11 @@ def main(argv: list[str] | None = None) -> int:
         joint_names=np.array(joint_names),
         parents=parents,
         joint_regressor=heads.toarray().astype(np.float32),
+        # MPFB2's own joint positions of its default human (Blender frame x, -z, y),
+        # kept so a test can check that the regressor reproduces the rig strategies
+        mpfb2_default_joints=np.stack([
+            blender_to_ours(rig[n]["head"]["default_position"]) for n in joint_names
+        ]),
         tail_regressor=tails.toarray().astype(np.float32),
         skin_joint_indices=skin_idx,
         skin_joint_weights=skin_w,
@@ -607,7 +618,6 @@ def main(argv: list[str] | None = None) -> int:
     huv_used = np.unique(np.concatenate([head_uv_quads.ravel(), eye_face_uv.ravel()]))
     huv_map = np.full(len(uvs), -1)
     huv_map[huv_used] = np.arange(len(huv_used))
-    eye_local_h = eye_faces + nh  # eye points follow the head vertices
     size_head = save_npz(
         args.out / "open-head.npz",
         template=head_template.astype(np.float32),
@@ -623,7 +633,7 @@ def main(argv: list[str] | None = None) -> int:
         quads=head_quads.astype(np.int32),
         uv=uvs[huv_used].astype(np.float32),
         quad_uv_indices=huv_map[head_uv_quads].astype(np.int32),
-        eye_faces=eye_local_h.astype(np.int32) - nh,
+        eye_faces=eye_faces,  # eye points follow the head vertices, numbered from 0
         eye_face_uv_indices=huv_map[eye_face_uv].astype(np.int32),
         joint_names=np.array(head_joint_names),
         parents=np.array([HEAD_PARENTS[n] for n in head_joint_names], dtype=np.int32),

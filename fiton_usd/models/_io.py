@@ -61,30 +61,23 @@ def _skin_matrix(indices: np.ndarray, weights: np.ndarray, num_joints: int) -> s
     return m
 
 
-def load_open_body() -> BodyModel:
-    """The embedded open body (13,380 vertices, 53 joints, 32 shape components)."""
-    z = _open_npz(model_file("open-body.npz"))
-    nb = int(z["num_body_vertices"])
+def _open_model_data(z: dict, name: str, *, num_vertices: int, shapedirs: np.ndarray,
+                     skin: sp.csr_matrix, **fields) -> ModelData:
+    """The fields the open body and head files share (same derivation, same keys)."""
     a, b = (int(x) for x in z["eye_point_range"])
-    joint_names = tuple(str(n) for n in z["joint_names"])
-    skin = _skin_matrix(z["skin_joint_indices"], z["skin_joint_weights"], len(joint_names))
-    # eyes follow the head joint rigidly
-    head = joint_names.index(str(z["eye_joint"]))
-    eye_rows = sp.csr_matrix((np.ones(b - a), (np.arange(b - a), np.full(b - a, head))),
-                             shape=(b - a, len(joint_names)))
-    data = ModelData(
-        name="open-body",
-        family="open-body",
+    return ModelData(
+        name=name,
+        family=name,
         licence=OPEN_LICENCE,
-        source="embedded: fiton_usd/data/models/open-body.npz",
+        source=f"embedded: fiton_usd/data/models/{name}.npz",
         template=z["template"],
-        num_vertices=nb,
+        num_vertices=num_vertices,
         faces=z["quads"],
-        shapedirs=z["shapedirs"],
-        joint_names=joint_names,
+        shapedirs=shapedirs,
+        joint_names=tuple(str(n) for n in z["joint_names"]),
         parents=z["parents"].astype(np.int32),
         joint_regressor=_csr(z["joint_regressor"]),
-        skin_weights=sp.vstack([skin, eye_rows]).tocsr(),
+        skin_weights=skin,
         uv=z["uv"],
         face_uv_indices=z["quad_uv_indices"],
         eye_range=(a, b),
@@ -92,6 +85,25 @@ def load_open_body() -> BodyModel:
         eye_face_uv_indices=z["eye_face_uv_indices"],
         mirror=z["mirror"],
         neck_loop=z["neck_loop"],
+        **fields,
+    )
+
+
+def load_open_body() -> BodyModel:
+    """The embedded open body (13,380 vertices, 53 joints, 32 shape components)."""
+    z = _open_npz(model_file("open-body.npz"))
+    a, b = (int(x) for x in z["eye_point_range"])
+    joint_names = [str(n) for n in z["joint_names"]]
+    skin = _skin_matrix(z["skin_joint_indices"], z["skin_joint_weights"], len(joint_names))
+    # eyes follow the head joint rigidly
+    head = joint_names.index(str(z["eye_joint"]))
+    eye_rows = sp.csr_matrix((np.ones(b - a), (np.arange(b - a), np.full(b - a, head))),
+                             shape=(b - a, len(joint_names)))
+    data = _open_model_data(
+        z, "open-body",
+        num_vertices=int(z["num_body_vertices"]),
+        shapedirs=z["shapedirs"],
+        skin=sp.vstack([skin, eye_rows]).tocsr(),
         extras={
             "phenotype_targets": [str(t) for t in z["phenotype_targets"]],
             "phenotype_projection": z["phenotype_projection"],
@@ -100,6 +112,7 @@ def load_open_body() -> BodyModel:
             "shape_explained_variance": z["shape_explained_variance"],
             "tail_regressor": _csr(z["tail_regressor"]),
             "source_vertex_ids": z["source_vertex_ids"],
+            "mpfb2_default_joints": z["mpfb2_default_joints"],
         },
     )
     return BodyModel(data, phenotype_loader=lambda: _open_npz(model_file("open-body-phenotype.npz")))
@@ -108,31 +121,13 @@ def load_open_body() -> BodyModel:
 def load_open_head() -> HeadModel:
     """The embedded open head (head and neck of the open body, 48 identity, 52 ARKit units)."""
     z = _open_npz(model_file("open-head.npz"))
-    nh = int(z["num_head_vertices"])
-    a, b = (int(x) for x in z["eye_point_range"])
-    joint_names = tuple(str(n) for n in z["joint_names"])
-    data = ModelData(
-        name="open-head",
-        family="open-head",
-        licence=OPEN_LICENCE,
-        source="embedded: fiton_usd/data/models/open-head.npz",
-        template=z["template"],
-        num_vertices=nh,
-        faces=z["quads"],
+    data = _open_model_data(
+        z, "open-head",
+        num_vertices=int(z["num_head_vertices"]),
         shapedirs=z["identity_dirs"],
+        skin=_skin_matrix(z["skin_joint_indices"], z["skin_joint_weights"], len(z["joint_names"])),
         expression_dirs=z["expression_dirs"],
         expression_names=tuple(str(n) for n in z["expression_names"]),
-        joint_names=joint_names,
-        parents=z["parents"].astype(np.int32),
-        joint_regressor=_csr(z["joint_regressor"]),
-        skin_weights=_skin_matrix(z["skin_joint_indices"], z["skin_joint_weights"], len(joint_names)),
-        uv=z["uv"],
-        face_uv_indices=z["quad_uv_indices"],
-        eye_range=(a, b),
-        eye_faces=z["eye_faces"],
-        eye_face_uv_indices=z["eye_face_uv_indices"],
-        mirror=z["mirror"],
-        neck_loop=z["neck_loop"],
         extras={
             "body_vertex_ids": z["body_vertex_ids"],
             "identity_std_m": z["identity_std_m"],

@@ -21,5 +21,3 @@ SMPL_JOINTS = _BODY + ("left_hand", "right_hand")
 SMPLH_JOINTS = _BODY + _hand("left") + _hand("right")
 SMPLX_JOINTS = _BODY + ("jaw", "left_eye_smplhf", "right_eye_smplhf") + _hand("left") + _hand("right")
 FLAME_JOINTS = ("global", "neck", "jaw", "left_eye", "right_eye")
-
-assert len(SMPL_JOINTS) == 24 and len(SMPLH_JOINTS) == 52 and len(SMPLX_JOINTS) == 55  # noqa: S101
