@@ -9,7 +9,7 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-__all__ = ["float_list", "key_values"]
+__all__ = ["float_list", "key_values", "phenotype_values", "resolve_phenotype"]
 
 
 def float_list(text: str) -> np.ndarray:
@@ -41,3 +41,52 @@ def key_values(text: str) -> dict[str, float]:
     if not out:
         raise argparse.ArgumentTypeError(f"{text!r}: give NAME=NUMBER pairs, e.g. gender=0.3")
     return out
+
+
+def phenotype_values(text: str) -> dict[str, str]:
+    """``"gender=0.3,height=1.82m,age=35y"`` → raw values, checked for shape (argparse type).
+
+    Values are numbers in [0, 1]; ``height`` may be given in metres (``1.82m``)
+    or centimetres (``182cm``), ``age`` in years (``35y``). They are resolved
+    against the model by :func:`resolve_phenotype`.
+    """
+    out: dict[str, str] = {}
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        key, sep, value = item.partition("=")
+        if not sep or not value.strip():
+            raise argparse.ArgumentTypeError(
+                f"{item!r} in {text!r} is not NAME=VALUE (e.g. gender=0.3,height=1.82m,age=35y)"
+            )
+        out[key.strip()] = value.strip()
+    if not out:
+        raise argparse.ArgumentTypeError(f"{text!r}: give NAME=VALUE pairs, e.g. gender=0.3")
+    return out
+
+
+def resolve_phenotype(model, raw: dict[str, str]) -> dict[str, float]:
+    """Phenotype values in MakeHuman's [0, 1] units from :func:`phenotype_values` output."""
+    from ..errors import InputError
+    from ..models.phenotype import age_from_years
+
+    values: dict[str, float] = {}
+    height_m = None
+    for key, text in raw.items():
+        try:
+            if key == "height" and text.endswith("cm"):
+                height_m = float(text[:-2]) / 100.0
+            elif key == "height" and text.endswith("m"):
+                height_m = float(text[:-1])
+            elif key == "age" and text.endswith("y"):
+                values[key] = float(age_from_years(float(text[:-1])))
+            else:
+                values[key] = float(text)
+        except ValueError:
+            raise InputError(
+                f"--phenotype {key}={text!r} is not a number (heights take 1.82m or 182cm, ages 35y)"
+            ) from None
+    from ..models.phenotype import phenotype_vector
+
+    phenotype_vector(values)  # names and ranges, with the valid choices in the error
+    if height_m is not None:
+        values = model.phenotype_for_height(height_m, values)
+    return values

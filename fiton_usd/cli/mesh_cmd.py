@@ -8,7 +8,7 @@ import logging
 import numpy as np
 
 from ..errors import InputError
-from ._args import float_list, key_values
+from ._args import float_list, key_values, phenotype_values, resolve_phenotype
 
 log = logging.getLogger(__name__)
 
@@ -21,9 +21,9 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--model", default="open-body", help="model name or official model file")
     p.add_argument("--shape", type=float_list, metavar="V1,V2,…",
                    help="shape (head: identity) coefficients, in standard deviations")
-    p.add_argument("--phenotype", type=key_values, metavar="NAME=VALUE,…",
-                   help="MakeHuman phenotype values in [0, 1] (open-body only), "
-                        "e.g. gender=0.2,weight=0.7; combined with --shape by adding")
+    p.add_argument("--phenotype", type=phenotype_values, metavar="NAME=VALUE,…",
+                   help="MakeHuman phenotype (open-body only): values in [0, 1], height as 1.82m or "
+                        "182cm, age as 35y, e.g. gender=0.2,weight=0.7; added to --shape")
     p.add_argument("--expression", type=key_values, metavar="NAME=VALUE,…",
                    help="expression units of a head model, e.g. jawOpen=0.4")
     p.add_argument("--out", required=True, help="output file (.obj or .ply)")
@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     if args.phenotype is not None:
         if not isinstance(model, BodyModel):
             raise InputError(f"--phenotype needs a body model; {model.name} is a {model.kind} model")
-        shape = shape + model.phenotype_to_shape(args.phenotype)
+        shape = shape + model.phenotype_to_shape(resolve_phenotype(model, args.phenotype))
     expression = None
     if args.expression is not None:
         names = list(model.expression_names)

@@ -438,6 +438,42 @@ class BodyModel(ParametricModel):
             points = points[:, : self.num_vertices]
         return points[0] if single else points
 
+    def phenotype_for_height(self, height_m: float, phenotype: Mapping[str, float] | None = None,
+                             *, tolerance_m: float = 5e-4) -> dict[str, float]:
+        """``phenotype`` with its ``height`` value chosen so the body is ``height_m`` tall.
+
+        Body height (rest pose, soles to crown) grows monotonically with the
+        phenotype's height value, so bisection finds it.
+
+        Raises:
+            InputError: the height is outside what the other phenotype values allow.
+        """
+        from ..errors import InputError
+
+        self._require_phenotype()
+        base = dict(phenotype or {})
+
+        def tall(h: float) -> float:
+            beta = self.phenotype_to_shape({**base, "height": h})
+            return float(np.ptp(self.forward(shape=beta).vertices[:, 1]))
+
+        lo, hi = 0.0, 1.0
+        h_lo, h_hi = tall(lo), tall(hi)
+        if not h_lo - tolerance_m <= height_m <= h_hi + tolerance_m:
+            raise InputError(
+                f"height {height_m:.3f} m is outside {h_lo:.2f}-{h_hi:.2f} m, the range this "
+                f"phenotype allows; give a height in that range"
+            )
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            if tall(mid) < height_m:
+                lo = mid
+            else:
+                hi = mid
+            if hi - lo < 1e-6:
+                break
+        return {**base, "height": 0.5 * (lo + hi)}
+
     @cached_property
     def _phenotype_targets(self) -> Mapping:
         if self._phenotype_loader is None:

@@ -1,0 +1,283 @@
+"""Author an :class:`~fiton_usd.assemble.Avatar` as a layered UsdSkel asset.
+
+The asset folder ``OUT/`` holds::
+
+    NAME.usda        root layer: stage metadata, default prim, build record;
+                     sublayers the build steps, strongest first
+    materials.usda   step "materials": UsdPreviewSurface looks and bindings
+    body.usda        step "body": the prims, skeleton, skinned meshes, clips
+    textures/*.png   8-bit sRGB textures (OpenImageIO)
+
+and the stage it composes to::
+
+    /NAME                     Xform, kind assembly, FitOnAvatarAPI, variant set "clip"
+      Character               SkelRoot, kind group; skel:skeleton bound here, once
+        Skeleton              joints as paths, bindTransforms (world), restTransforms (local)
+        Animations/<clip>     SkelAnimation per clip (rest, apose, tpose, arms_raise)
+        Body                  Xform, kind component: the body geometry
+          Skin, Eyes          skinned Meshes (Eyes bound rigidly to the head joint)
+          Looks/<material>    materials (materials layer)
+        Garments              Xform, kind group: garment components go here (later steps)
+
+Muting a step's layer shows the stage before that step. Same avatar → the same
+bytes in every file.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
+from scipy.spatial.transform import Rotation
+
+from .. import __version__
+from .._atomic import atomic_directory
+from ..assemble import Avatar, MeshPart
+from ..errors import InputError
+from ._schemas import AVATAR_API
+from ..imageio import write_image
+
+log = logging.getLogger(__name__)
+
+__all__ = ["write_avatar", "joint_paths", "vertex_normals", "vt_dictionary", "TIME_CODES_PER_SECOND"]
+
+TIME_CODES_PER_SECOND = 24.0
+#: Material settings of the looks, UsdPreviewSurface inputs.
+_MATERIALS = {
+    "Skin": {"roughness": 0.55, "specularColor": (0.25, 0.25, 0.25), "ior": 1.4},
+    "Eyes": {"roughness": 0.08, "clearcoat": 1.0, "clearcoatRoughness": 0.02, "ior": 1.376},
+}
+
+
+def joint_paths(joint_names, parents) -> list[str]:
+    """UsdSkel joint paths (``Root/pelvis/spine_01``) from names and parent indices."""
+    paths: list[str] = []
+    for name, parent in zip(joint_names, parents, strict=True):
+        paths.append(name if parent < 0 else f"{paths[parent]}/{name}")
+    return paths
+
+
+def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals ``(V, 3) float32`` of polygons (fanned into triangles)."""
+    p = points.astype(np.float64)
+    normals = np.zeros_like(p)
+    for t in range(1, faces.shape[1] - 1):
+        a, b, c = faces[:, 0], faces[:, t], faces[:, t + 1]
+        n = np.cross(p[b] - p[a], p[c] - p[a])
+        for idx in (a, b, c):
+            np.add.at(normals, idx, n)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    return (normals / np.where(length > 0, length, 1.0)).astype(np.float32)
+
+
+def vt_dictionary(value):
+    """Plain Python data → values USD dictionaries can hold (lists become typed arrays)."""
+    if isinstance(value, dict):
+        return {str(k): vt_dictionary(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        if all(isinstance(v, str) for v in value):
+            return Vt.StringArray(list(value))
+        if all(isinstance(v, bool | int) for v in value):
+            return Vt.IntArray([int(v) for v in value])
+        return Vt.DoubleArray([float(v) for v in value])
+    return value
+
+
+def _set_layer_metadata(stage: Usd.Stage, step: str, figures: dict) -> None:
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.GetRootLayer().customLayerData = vt_dictionary({"fiton": {"step": step, "figures": figures}})
+
+
+def _translation(m: np.ndarray) -> Gf.Matrix4d:
+    out = Gf.Matrix4d(1.0)
+    out.SetTranslateOnly(Gf.Vec3d(*map(float, m)))
+    return out
+
+
+def _author_mesh(stage: Usd.Stage, path: Sdf.Path, part: MeshPart) -> None:
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(part.points.astype(np.float32)))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(
+        np.full(len(part.faces), part.faces.shape[1], dtype=np.int32)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(part.faces.astype(np.int32).ravel()))
+    mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(vertex_normals(part.points, part.faces)))
+    mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
+    lo, hi = part.points.min(axis=0), part.points.max(axis=0)
+    mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]))
+    st = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(
+        "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying)
+    st.Set(Vt.Vec2fArray.FromNumpy(part.uv.astype(np.float32)))
+    st.SetIndices(Vt.IntArray.FromNumpy(part.face_uv_indices.astype(np.int32).ravel()))
+    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+    k = part.joint_indices.shape[1]
+    binding.CreateJointIndicesPrimvar(part.rigid, k).Set(
+        Vt.IntArray.FromNumpy(part.joint_indices.astype(np.int32).ravel()))
+    binding.CreateJointWeightsPrimvar(part.rigid, k).Set(
+        Vt.FloatArray.FromNumpy(part.joint_weights.astype(np.float32).ravel()))
+    binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+
+
+def _author_clip(stage: Usd.Stage, path: Sdf.Path, clip, joints: list[str],
+                 local_offsets: np.ndarray, root: np.ndarray) -> None:
+    anim = UsdSkel.Animation.Define(stage, path)
+    anim.CreateJointsAttr(Vt.TokenArray(joints))
+    translations = anim.CreateTranslationsAttr()
+    rotations = anim.CreateRotationsAttr()
+    scales = anim.CreateScalesAttr()
+    scales.Set(Vt.Vec3hArray.FromNumpy(np.ones((len(joints), 3), dtype=np.float16)))
+    is_static = len(clip.times) == 1
+    for f, t in enumerate(clip.times):
+        offsets = local_offsets.copy()
+        offsets[root] += clip.translation[f]
+        q = Rotation.from_rotvec(clip.pose[f]).as_quat()  # x, y, z, w
+        quats = Vt.QuatfArray([Gf.Quatf(float(w), float(x), float(y), float(z)) for x, y, z, w in q])
+        time = Usd.TimeCode.Default() if is_static else Usd.TimeCode(float(t))
+        translations.Set(Vt.Vec3fArray.FromNumpy(offsets.astype(np.float32)), time)
+        rotations.Set(quats, time)
+
+
+def _write_body_layer(path: Path, avatar: Avatar) -> dict:
+    stage = Usd.Stage.CreateNew(str(path))
+    root = Sdf.Path(f"/{avatar.name}")
+    xform = UsdGeom.Xform.Define(stage, root)
+    Usd.ModelAPI(xform).SetKind(Kind.Tokens.assembly)
+    prim = xform.GetPrim()
+    prim.ApplyAPI(AVATAR_API)
+    rec = avatar.record
+    prim.GetAttribute("fiton:avatar:bodyModel").Set(str(rec["bodyModel"]))
+    prim.GetAttribute("fiton:avatar:shape").Set(Vt.FloatArray([float(v) for v in rec["shape"]]))
+    names = sorted(rec.get("phenotype", {}))
+    prim.GetAttribute("fiton:avatar:phenotypeNames").Set(Vt.TokenArray(names))
+    prim.GetAttribute("fiton:avatar:phenotypeValues").Set(
+        Vt.FloatArray([float(rec["phenotype"][n]) for n in names]))
+
+    character = UsdSkel.Root.Define(stage, root.AppendChild("Character"))
+    Usd.ModelAPI(character).SetKind(Kind.Tokens.group)
+    skel_path = character.GetPath().AppendChild("Skeleton")
+    skel = UsdSkel.Skeleton.Define(stage, skel_path)
+    UsdSkel.BindingAPI.Apply(character.GetPrim()).CreateSkeletonRel().SetTargets([skel_path])
+    joints = joint_paths(avatar.joint_names, avatar.parents)
+    rest = np.asarray(avatar.rest_joints, dtype=np.float64)
+    parents = np.asarray(avatar.parents)
+    local = rest - np.where(parents[:, None] >= 0, rest[np.maximum(parents, 0)], 0.0)
+    skel.CreateJointsAttr(Vt.TokenArray(joints))
+    skel.CreateBindTransformsAttr(Vt.Matrix4dArray([_translation(p) for p in rest]))
+    skel.CreateRestTransformsAttr(Vt.Matrix4dArray([_translation(p) for p in local]))
+    UsdSkel.BindingAPI.Apply(skel.GetPrim())
+
+    anims = UsdGeom.Scope.Define(stage, character.GetPath().AppendChild("Animations"))
+    root_joint = int(np.flatnonzero(parents < 0)[0])
+    for clip in avatar.clips.values():
+        _author_clip(stage, anims.GetPath().AppendChild(clip.name), clip, joints, local, root_joint)
+
+    body = UsdGeom.Xform.Define(stage, character.GetPath().AppendChild("Body"))
+    Usd.ModelAPI(body).SetKind(Kind.Tokens.component)
+    for part in avatar.parts:
+        _author_mesh(stage, body.GetPath().AppendChild(part.name), part)
+    garments = UsdGeom.Xform.Define(stage, character.GetPath().AppendChild("Garments"))
+    Usd.ModelAPI(garments).SetKind(Kind.Tokens.group)
+
+    # the clip is chosen by a variant set on the asset root (switch it in a session layer)
+    clip_set = prim.GetVariantSets().AddVariantSet("clip")
+    for name in avatar.clips:
+        clip_set.AddVariant(name)
+        clip_set.SetVariantSelection(name)
+        with clip_set.GetVariantEditContext():
+            UsdSkel.BindingAPI(stage.OverridePrim(skel_path)).CreateAnimationSourceRel().SetTargets(
+                [anims.GetPath().AppendChild(name)])
+    clip_set.SetVariantSelection(avatar.default_clip)
+
+    figures = {
+        "joints": len(joints),
+        "meshes": {p.name: {"points": int(len(p.points)), "faces": int(len(p.faces))} for p in avatar.parts},
+        "clips": {c.name: int(len(c.times)) for c in avatar.clips.values()},
+    }
+    _set_layer_metadata(stage, "body", figures)
+    stage.GetRootLayer().Save()
+    return figures
+
+
+def _write_materials_layer(path: Path, avatar: Avatar, texture_files: dict[str, str]) -> dict:
+    stage = Usd.Stage.CreateNew(str(path))
+    body = Sdf.Path(f"/{avatar.name}/Character/Body")
+    looks = UsdGeom.Scope.Define(stage, body.AppendChild("Looks"))
+    for material_name in sorted({p.material for p in avatar.parts}):
+        mat = UsdShade.Material.Define(stage, looks.GetPath().AppendChild(material_name))
+        surface = UsdShade.Shader.Define(stage, mat.GetPath().AppendChild("PreviewSurface"))
+        surface.CreateIdAttr("UsdPreviewSurface")
+        for key, value in _MATERIALS.get(material_name, {}).items():
+            if isinstance(value, tuple):
+                surface.CreateInput(key, Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*value))
+            else:
+                surface.CreateInput(key, Sdf.ValueTypeNames.Float).Set(float(value))
+        if "specularColor" in _MATERIALS.get(material_name, {}):
+            surface.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(1)
+        if material_name in texture_files:
+            reader = UsdShade.Shader.Define(stage, mat.GetPath().AppendChild("TexCoordReader"))
+            reader.CreateIdAttr("UsdPrimvarReader_float2")
+            reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")
+            tex = UsdShade.Shader.Define(stage, mat.GetPath().AppendChild("DiffuseTexture"))
+            tex.CreateIdAttr("UsdUVTexture")
+            tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(texture_files[material_name]))
+            tex.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("sRGB")
+            tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(
+                reader.ConnectableAPI(), "result")
+            rgb = tex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
+            surface.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(rgb)
+        mat.CreateSurfaceOutput().ConnectToSource(surface.ConnectableAPI(), "surface")
+    for part in avatar.parts:
+        prim = stage.OverridePrim(body.AppendChild(part.name))
+        UsdShade.MaterialBindingAPI.Apply(prim).Bind(
+            UsdShade.Material(stage.GetPrimAtPath(looks.GetPath().AppendChild(part.material))))
+    figures = {"materials": sorted({p.material for p in avatar.parts}),
+               "textures": dict(sorted(texture_files.items()))}
+    _set_layer_metadata(stage, "materials", figures)
+    stage.GetRootLayer().Save()
+    return figures
+
+
+def write_avatar(avatar: Avatar, out_dir: str | Path) -> Path:
+    """Write ``avatar`` as an asset folder (see the module docstring); return the root layer.
+
+    The folder is written atomically: a failure leaves an existing ``out_dir``
+    untouched and no partial one.
+    """
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"--out {str(out_dir)!r} exists and is not a folder; give a folder path")
+    with atomic_directory(out_dir) as tmp:
+        texture_files = {}
+        for material, image in sorted(avatar.textures.items()):
+            rel = f"./textures/{material.lower()}.png"
+            write_image(tmp / rel, image)
+            texture_files[material] = rel
+        steps = {
+            "materials": _write_materials_layer(tmp / "materials.usda", avatar, texture_files),
+            "body": _write_body_layer(tmp / "body.usda", avatar),
+        }
+        stage = Usd.Stage.CreateNew(str(tmp / f"{avatar.name}.usda"))
+        root_layer = stage.GetRootLayer()
+        root_layer.subLayerPaths = ["./materials.usda", "./body.usda"]  # strongest first
+        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+        UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+        stage.SetTimeCodesPerSecond(TIME_CODES_PER_SECOND)
+        stage.SetFramesPerSecond(TIME_CODES_PER_SECOND)
+        times = np.concatenate([c.times for c in avatar.clips.values()])
+        stage.SetStartTimeCode(float(times.min()))
+        stage.SetEndTimeCode(float(times.max()))
+        root_layer.defaultPrim = avatar.name
+        root_layer.customLayerData = vt_dictionary({"fiton": {"steps": list(steps), "toolVersion": __version__}})
+        over = stage.OverridePrim(f"/{avatar.name}")
+        rec = avatar.record
+        over.GetAttribute("fiton:avatar:source").Set(str(rec.get("source", "")))
+        over.GetAttribute("fiton:avatar:buildSettings").Set(json.dumps(rec.get("settings", {}), sort_keys=True))
+        over.GetAttribute("fiton:avatar:toolVersion").Set(__version__)
+        root_layer.Save()
+    log.info("wrote avatar %s to %s", avatar.name, out_dir)
+    return out_dir / f"{avatar.name}.usda"

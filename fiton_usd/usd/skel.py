@@ -1,0 +1,74 @@
+"""Reading posed geometry back from a stage with UsdSkel's own skinning.
+
+``skinned_points`` gives what usdview would draw at a time code: every mesh
+bound under a ``SkelRoot`` skinned by UsdSkel (``UsdSkelSkinningQuery``), in
+world space; meshes outside a SkelRoot are returned with their own transform.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+from pxr import Usd, UsdGeom, UsdSkel
+
+from ..errors import InputError
+
+log = logging.getLogger(__name__)
+
+__all__ = ["skinned_points", "skel_roots"]
+
+
+def skel_roots(stage: Usd.Stage) -> list[Usd.Prim]:
+    """Every ``SkelRoot`` prim of the composed stage."""
+    return [p for p in stage.Traverse() if p.IsA(UsdSkel.Root)]
+
+
+def _world(prim: Usd.Prim, time: Usd.TimeCode) -> np.ndarray:
+    m = UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(time) if prim.IsA(UsdGeom.Xformable) \
+        else None
+    return np.eye(4) if m is None else np.array(m, dtype=np.float64)
+
+
+def _apply(m: np.ndarray, points: np.ndarray) -> np.ndarray:
+    # USD matrices act on row vectors: p' = p M
+    return points @ m[:3, :3] + m[3, :3]
+
+
+def skinned_points(stage: Usd.Stage, time: float | Usd.TimeCode = Usd.TimeCode.Default()
+                   ) -> dict[str, np.ndarray]:
+    """World-space points ``(V, 3) float64`` of every mesh at ``time``, keyed by prim path.
+
+    Raises:
+        InputError: a skinned mesh fails to skin (broken binding); the message
+            names the prim.
+    """
+    time = time if isinstance(time, Usd.TimeCode) else Usd.TimeCode(time)
+    out: dict[str, np.ndarray] = {}
+    cache = UsdSkel.Cache()
+    skinned = set()
+    for root_prim in skel_roots(stage):
+        root = UsdSkel.Root(root_prim)
+        cache.Populate(root, Usd.PrimDefaultPredicate)
+        for binding in cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate):
+            skel_query = cache.GetSkelQuery(binding.GetSkeleton())
+            transforms = skel_query.ComputeSkinningTransforms(time)
+            skel_world = _world(binding.GetSkeleton().GetPrim(), time)
+            for target in binding.GetSkinningTargets():
+                prim = target.GetPrim()
+                if not prim.IsA(UsdGeom.Mesh):
+                    continue
+                points = UsdGeom.Mesh(prim).GetPointsAttr().Get(time)
+                if points is None:
+                    raise InputError(f"<{prim.GetPath()}> has no points")
+                if not target.ComputeSkinnedPoints(transforms, points, time):
+                    raise InputError(f"<{prim.GetPath()}>: UsdSkel could not skin the mesh; "
+                                     "check its joint indices, weights and skeleton binding")
+                out[str(prim.GetPath())] = _apply(skel_world, np.asarray(points, dtype=np.float64))
+                skinned.add(prim.GetPath())
+    for prim in stage.Traverse():
+        if prim.IsA(UsdGeom.Mesh) and prim.GetPath() not in skinned:
+            pts = UsdGeom.Mesh(prim).GetPointsAttr().Get(time)
+            if pts is not None:
+                out[str(prim.GetPath())] = _apply(_world(prim, time), np.asarray(pts, dtype=np.float64))
+    return out
