@@ -37,8 +37,8 @@ from .. import __version__
 from .._atomic import atomic_directory
 from ..assemble import Avatar, MeshPart
 from ..errors import InputError
-from ._schemas import AVATAR_API
 from ..imageio import write_image
+from ._schemas import AVATAR_API
 
 log = logging.getLogger(__name__)
 
