@@ -35,14 +35,17 @@ def _apply(m: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points @ m[:3, :3] + m[3, :3]
 
 
-def skinned_points(stage: Usd.Stage, time: float | Usd.TimeCode = Usd.TimeCode.Default()
-                   ) -> dict[str, np.ndarray]:
-    """World-space points ``(V, 3) float64`` of every mesh at ``time``, keyed by prim path.
+def skinned_points(stage: Usd.Stage, time: float | Usd.TimeCode | None = None) -> dict[str, np.ndarray]:
+    """World-space points ``(V, 3) float64`` of every mesh at ``time`` (default: the default time).
+
+    Keyed by prim path.
 
     Raises:
         InputError: a skinned mesh fails to skin (broken binding); the message
             names the prim.
     """
+    if time is None:
+        time = Usd.TimeCode.Default()
     time = time if isinstance(time, Usd.TimeCode) else Usd.TimeCode(time)
     out: dict[str, np.ndarray] = {}
     cache = UsdSkel.Cache()
