@@ -158,7 +158,7 @@ def body_avatar(
     textures = {"Skin": _texture.skin_texture(texture_size, tone=skin_tone, seed=seed)}
     if model.has_eyes:
         head = list(model.joint_names).index("head")
-        eye_uv, eye_uv_idx = _texture.normalised_uv(model.data.uv, model.data.eye_face_uv_indices)
+        eye_uv, eye_uv_idx = _texture.eye_uv_layout(model.data.uv, model.data.eye_face_uv_indices)
         parts.append(MeshPart(
             name="Eyes",
             points=rest.eye_vertices.astype(np.float32),
@@ -170,7 +170,7 @@ def body_avatar(
             material="Eyes",
         ))
         textures["Eyes"] = _texture.eye_texture(
-            rest.eye_vertices, model.eye_faces, eye_uv, eye_uv_idx, size=1024)
+            rest.eye_vertices, model.eye_faces, eye_uv, eye_uv_idx, size=512)
     clips = _clips.standard_clips(model.joint_names, model.parents, rest.joints)
     record = {
         "bodyModel": model.name if model.family == "open-body" else str(model.source),

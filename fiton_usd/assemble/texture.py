@@ -14,10 +14,10 @@ from ..errors import ShapeError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DEFAULT_SKIN_TONE", "skin_texture", "eye_texture", "rasterize_uv", "normalised_uv"]
+__all__ = ["DEFAULT_SKIN_TONE", "skin_texture", "eye_texture", "eye_uv_layout", "rasterize_uv", "normalised_uv"]
 
 #: A medium skin tone, sRGB (the texture derived from the photo replaces it later).
-DEFAULT_SKIN_TONE = (0.78, 0.57, 0.47)
+DEFAULT_SKIN_TONE = (0.80, 0.62, 0.53)
 
 
 def _value_noise(size: int, cells: int, rng: np.random.Generator) -> np.ndarray:
@@ -104,27 +104,46 @@ def rasterize_uv(uv: np.ndarray, face_uv_indices: np.ndarray, corner_values: np.
     return image, mask
 
 
+def eye_uv_layout(uv: np.ndarray, face_uv_indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Texture coordinates for the two eye meshes: each eye gets its own half of [0, 1]².
+
+    The first half of the faces (the left eye) maps to u in [0, 0.5], the second
+    to [0.5, 1], each stretched from its own UV bounds, so one texture can paint
+    each eye where its own front is.
+    """
+    half = len(face_uv_indices) // 2
+    out_uv, out_idx, offset = [], [], 0
+    for k, faces in enumerate((face_uv_indices[:half], face_uv_indices[half:])):
+        sub, idx = normalised_uv(uv, faces)
+        sub = sub * np.array([0.5, 1.0], dtype=np.float32) + np.array([0.5 * k, 0.0], dtype=np.float32)
+        out_uv.append(sub)
+        out_idx.append(idx + offset)
+        offset += len(sub)
+    return np.concatenate(out_uv), np.concatenate(out_idx).astype(np.int32)
+
+
 def eye_texture(points: np.ndarray, faces: np.ndarray, uv: np.ndarray, face_uv_indices: np.ndarray,
                 *, size: int = 256, iris=(0.30, 0.20, 0.12)) -> np.ndarray:
     """Sclera, iris and pupil painted by the angle from each eye's forward (+z) pole.
 
-    Positions are rasterised into UV space, so the iris lands where the mesh's
-    front is, whatever the UV layout. Both eyes must share the layout.
+    Positions are rasterised into UV space, so each iris lands where its eye's
+    front is, whatever the UV layout (use :func:`eye_uv_layout`). The first half
+    of ``points`` and ``faces`` is one eye, the second half the other.
     """
-    half = len(points) // 2
-    first = faces[: len(faces) // 2]
-    centre = points[:half].mean(axis=0)
-    direction = points[first] - centre  # (F, k, 3) per corner
-    image, mask = rasterize_uv(uv, face_uv_indices[: len(first)], direction, size)
+    half_p, half_f = len(points) // 2, len(faces) // 2
+    direction = np.empty(faces.shape + (3,))
+    for first, stop, p0, p1 in ((0, half_f, 0, half_p), (half_f, len(faces), half_p, len(points))):
+        centre = points[p0:p1].mean(axis=0)
+        direction[first:stop] = points[faces[first:stop]] - centre
+    image, mask = rasterize_uv(uv, face_uv_indices, direction, size)
     unit = image / np.maximum(np.linalg.norm(image, axis=-1, keepdims=True), 1e-12)
     angle = np.arccos(np.clip(unit[..., 2], -1.0, 1.0))
     sclera = np.array([0.90, 0.88, 0.85])
     iris_c = np.asarray(iris)
-    out = np.empty((size, size, 3))
     t_iris = np.clip((angle - 0.42) / 0.05, 0, 1)[..., None]  # soft limbus
     t_pupil = np.clip((angle - 0.16) / 0.03, 0, 1)[..., None]
     ring = 0.75 + 0.25 * np.clip(angle / 0.42, 0, 1)[..., None]  # darker towards the pupil
-    out[:] = iris_c * ring * t_pupil + np.array([0.02, 0.02, 0.02]) * (1 - t_pupil)
+    out = iris_c * ring * t_pupil + np.array([0.02, 0.02, 0.02]) * (1 - t_pupil)
     out = out * (1 - t_iris) + sclera * t_iris
     out[~mask] = sclera
     return out.astype(np.float32)

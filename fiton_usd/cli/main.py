@@ -12,13 +12,13 @@ import sys
 
 from .. import __version__
 from ..errors import FitonError
-from . import avatar_cmd, mesh_cmd, models_cmd, validate_cmd
+from . import avatar_cmd, mesh_cmd, models_cmd, render_cmd, validate_cmd
 
 log = logging.getLogger(__name__)
 
 #: Subcommand modules: each has ``add_parser(subparsers)`` and ``run(args) -> int``.
 COMMANDS = {"models": models_cmd, "mesh": mesh_cmd, "avatar": avatar_cmd,
-            "validate": validate_cmd}
+            "validate": validate_cmd, "render": render_cmd}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -62,21 +62,37 @@ def write_obj(
     atomic_write_bytes(path, buf.getvalue().encode())
 
 
-def write_ply(path: str | Path, vertices: np.ndarray, faces: np.ndarray, **_: object) -> None:
-    """Write ``vertices (V, 3)`` and ``faces (F, k)`` as binary little-endian PLY."""
+def write_ply(path: str | Path, vertices: np.ndarray, faces: np.ndarray, *,
+              normals: np.ndarray | None = None, uv: np.ndarray | None = None, **_: object) -> None:
+    """Write ``vertices (V, 3)`` and ``faces (F, k)`` as binary little-endian PLY.
+
+    Optional per-vertex ``normals (V, 3)`` and ``uv (V, 2)`` (USD convention, v up)
+    become ``nx ny nz`` and ``u v`` properties.
+    """
     vertices, faces = _check(vertices, faces)
     k = faces.shape[1]
+    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
+    columns = [vertices]
+    if normals is not None:
+        fields += [("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4")]
+        columns.append(np.asarray(normals))
+    if uv is not None:
+        fields += [("u", "<f4"), ("v", "<f4")]
+        columns.append(np.asarray(uv))
+    data = np.concatenate(columns, axis=1).astype("<f4")
+    if data.shape[0] != len(vertices):
+        raise ShapeError("normals and uv must have one row per vertex")
     header = (
         "ply\nformat binary_little_endian 1.0\n"
-        f"element vertex {len(vertices)}\nproperty float x\nproperty float y\nproperty float z\n"
-        f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n"
+        f"element vertex {len(vertices)}\n"
+        + "".join(f"property float {name}\n" for name, _ in fields)
+        + f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n"
     )
     face_dtype = np.dtype([("n", "u1"), ("idx", "<i4", (k,))])
     packed = np.empty(len(faces), dtype=face_dtype)
     packed["n"] = k
     packed["idx"] = faces
-    data = header.encode() + vertices.astype("<f4").tobytes() + packed.tobytes()
-    atomic_write_bytes(path, data)
+    atomic_write_bytes(path, header.encode() + data.tobytes() + packed.tobytes())
 
 
 MESH_WRITERS: dict[str, Callable[..., None]] = {".obj": write_obj, ".ply": write_ply}

@@ -47,7 +47,7 @@ __all__ = ["write_avatar", "joint_paths", "vertex_normals", "vt_dictionary", "TI
 TIME_CODES_PER_SECOND = 24.0
 #: Material settings of the looks, UsdPreviewSurface inputs.
 _MATERIALS = {
-    "Skin": {"roughness": 0.55, "specularColor": (0.25, 0.25, 0.25), "ior": 1.4},
+    "Skin": {"roughness": 0.5, "ior": 1.4},  # skin's F0 is about 0.028
     "Eyes": {"roughness": 0.08, "clearcoat": 1.0, "clearcoatRoughness": 0.02, "ior": 1.376},
 }
 
@@ -216,8 +216,6 @@ def _write_materials_layer(path: Path, avatar: Avatar, texture_files: dict[str, 
                 surface.CreateInput(key, Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*value))
             else:
                 surface.CreateInput(key, Sdf.ValueTypeNames.Float).Set(float(value))
-        if "specularColor" in _MATERIALS.get(material_name, {}):
-            surface.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(1)
         if material_name in texture_files:
             reader = UsdShade.Shader.Define(stage, mat.GetPath().AppendChild("TexCoordReader"))
             reader.CreateIdAttr("UsdPrimvarReader_float2")

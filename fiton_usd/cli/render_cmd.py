@@ -1,0 +1,84 @@
+"""``fiton render``: a USD stage rendered with Mitsuba (stills, turntables, contact sheets)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import re
+import sys
+
+from ..errors import InputError
+
+log = logging.getLogger(__name__)
+
+HELP = "render a stage with Mitsuba: a still or a turntable, PNG (and EXR), contact sheet"
+
+
+def _size(text: str) -> tuple[int, int]:
+    m = re.fullmatch(r"(\d+)(?:x(\d+))?", text)
+    if not m:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a size; give WIDTHxHEIGHT or one number, e.g. 512x512")
+    w = int(m.group(1))
+    return w, int(m.group(2) or w)
+
+
+def _variant(text: str) -> tuple[str, str]:
+    name, sep, value = text.partition("=")
+    if not sep or not name or not value:
+        raise argparse.ArgumentTypeError(f"{text!r} is not SET=VALUE, e.g. --variant upper=tshirt")
+    return name, value
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser("render", help=HELP, description=HELP + ".",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("stage", metavar="STAGE", help="the stage to render")
+    p.add_argument("--time", type=float, help="time code (default: the stage's start time)")
+    p.add_argument("--clip", help="animation clip (the asset's 'clip' variant), e.g. arms_raise")
+    p.add_argument("--variant", type=_variant, action="append", default=[], metavar="SET=VALUE",
+                   help="select a variant on the default prim (repeatable)")
+    p.add_argument("--turntable", type=int, default=0, metavar="N",
+                   help="render an orbit of N frames and a contact sheet (0: one still)")
+    p.add_argument("--size", type=_size, default=(512, 512), metavar="WxH", help="image size in pixels")
+    p.add_argument("--spp", type=int, default=64, help="samples per pixel")
+    p.add_argument("--denoise", action="store_true",
+                   help="denoise with Intel Open Image Denoise (extra 'render': mitsuba-oidn)")
+    p.add_argument("--exr", action="store_true", help="also write linear EXR frames")
+    p.add_argument("--transparent", action="store_true", help="no floor or backdrop: RGBA PNGs")
+    p.add_argument("--focus", choices=("body", "head"), default="body", help="what fills the frame")
+    p.add_argument("--fov", type=float, default=28.0, help="horizontal field of view, degrees")
+    p.add_argument("--out", default="renders", help="output folder")
+    return p
+
+
+def _progress(done: int, total: int, seconds: float) -> None:
+    width = 30
+    filled = int(width * done / total)
+    sys.stderr.write(f"\rrendering [{'#' * filled}{'.' * (width - filled)}] {done}/{total}  {seconds:.1f} s/frame")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..render import RenderOptions, render_stage
+
+    if not 1.0 <= args.fov <= 120.0:
+        raise InputError(f"--fov {args.fov}: give 1 to 120 degrees")
+    variants = dict(args.variant)
+    if "clip" in variants and args.clip:
+        raise InputError("give the clip once: --clip NAME or --variant clip=NAME")
+    options = RenderOptions(width=args.size[0], height=args.size[1], spp=args.spp, time=args.time,
+                            clip=args.clip, variants=variants, turntable=args.turntable,
+                            denoise=args.denoise, exr=args.exr, transparent=args.transparent,
+                            fov_deg=args.fov, focus=args.focus)
+    result = render_stage(args.stage, args.out, options, progress=_progress)
+    for f in result.frames[:3]:
+        print(f"wrote {f}")
+    if len(result.frames) > 3:
+        print(f"wrote {len(result.frames) - 3} more frames")
+    if result.contact_sheet:
+        print(f"wrote {result.contact_sheet}")
+    mean = sum(result.seconds_per_frame) / len(result.seconds_per_frame)
+    print(f"{len(result.frames)} frame(s), {mean:.2f} s per frame")
+    return 0

@@ -1,0 +1,229 @@
+"""Rendering stages with Mitsuba: stills, turntables, contact sheets, optional denoising.
+
+:func:`render_stage` opens a stage, selects clip and variants in the session
+layer (the asset is never edited), poses it at a time code, frames it, and
+renders one frame or an orbit of N frames. Frames are composited over a soft
+studio backdrop and written as 8-bit sRGB PNGs (or RGBA with ``transparent``),
+optionally as linear EXRs, plus a contact sheet of the turntable.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time as _time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, MissingDependencyError
+from ..imageio import linear_to_srgb, write_image
+from .camera import Camera, frame_bounds
+from .scene import mitsuba_scene, read_stage, scene_bounds
+
+log = logging.getLogger(__name__)
+
+__all__ = ["RenderOptions", "RenderResult", "render_stage", "prepare_stage", "render_frames",
+           "contact_sheet", "denoise"]
+
+#: Framings: the fraction of the figure's height, from the top, that fills the frame.
+FOCUS = {"body": 1.0, "head": 0.15}
+#: Backdrop behind the figure, linear RGB at the top and bottom of the frame.
+_BACKDROP = (np.array([0.30, 0.31, 0.33]), np.array([0.09, 0.09, 0.10]))
+
+
+@dataclass
+class RenderOptions:
+    """What ``fiton render`` asks for (see its ``--help``)."""
+
+    width: int = 512
+    height: int = 512
+    spp: int = 64
+    time: float | None = None
+    clip: str | None = None
+    variants: Mapping[str, str] = field(default_factory=dict)
+    turntable: int = 0
+    denoise: bool = False
+    exr: bool = False
+    ground: bool = True
+    transparent: bool = False
+    fov_deg: float = 28.0
+    focus: str = "body"  # "body" frames everything, "head" the top of the figure
+    variant: str | None = None  # Mitsuba variant; None picks llvm_ad_rgb or scalar_rgb
+
+    def check(self) -> None:
+        if not (16 <= self.width <= 8192 and 16 <= self.height <= 8192):
+            raise InputError(f"--size {self.width}x{self.height}: give 16 to 8192 pixels per side, e.g. 512x512")
+        if not 1 <= self.spp <= 65536:
+            raise InputError(f"--spp {self.spp}: give 1 to 65536 samples per pixel")
+        if self.focus not in FOCUS:
+            raise InputError(f"--focus {self.focus!r}: valid: {', '.join(FOCUS)}")
+        if self.turntable < 0 or self.turntable > 720:
+            raise InputError(f"--turntable {self.turntable}: give 0 (a still) to 720 frames")
+
+
+@dataclass
+class RenderResult:
+    """Files written and figures of a render."""
+
+    frames: list[Path]
+    exrs: list[Path]
+    contact_sheet: Path | None
+    seconds_per_frame: list[float]
+    camera: Camera
+    time: float | None
+    alpha: list[np.ndarray]
+
+
+def prepare_stage(path: str | Path, *, clip: str | None = None, variants: Mapping[str, str] | None = None):
+    """Open ``path`` and select ``clip`` and ``variants`` in its session layer.
+
+    Raises:
+        InputError: the stage does not open, or a variant set, variant or clip
+            does not exist (the message lists the valid names).
+    """
+    from pxr import Usd
+
+    from ..usd.validate import open_stage
+
+    stage = open_stage(path)
+    root = stage.GetDefaultPrim()
+    if not root:
+        raise InputError(f"{path}: the stage has no defaultPrim; set it to the asset's root prim")
+    selections = dict(variants or {})
+    if clip is not None:
+        selections["clip"] = clip
+    with Usd.EditContext(stage, stage.GetSessionLayer()):
+        sets = root.GetVariantSets()
+        for name, value in selections.items():
+            if not sets.HasVariantSet(name):
+                label = "clip" if name == "clip" else f"variant set {name!r}"
+                raise InputError(f"<{root.GetPath()}> has no {label}; variant sets: "
+                                 f"{', '.join(sets.GetNames()) or 'none'}")
+            vset = sets.GetVariantSet(name)
+            if value not in vset.GetVariantNames():
+                label = "clip" if name == "clip" else f"variant {name}={value!r}"
+                raise InputError(f"<{root.GetPath()}>: no {label} {value!r}; valid: "
+                                 f"{', '.join(vset.GetVariantNames())}")
+            vset.SetVariantSelection(value)
+    return stage
+
+
+def denoise(rgb: np.ndarray, albedo: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Intel Open Image Denoise (CPU) with albedo and normal guides; HDR in, HDR out."""
+    try:
+        import mitsuba_oidn
+    except ModuleNotFoundError as exc:
+        raise MissingDependencyError(
+            "--denoise needs Intel Open Image Denoise: pip install 'fiton-usd[render]' "
+            "(the mitsuba-oidn package)"
+        ) from exc
+    return np.asarray(mitsuba_oidn.denoise(
+        np.ascontiguousarray(rgb, dtype=np.float32), np.ascontiguousarray(albedo, dtype=np.float32),
+        np.ascontiguousarray(normal, dtype=np.float32), hdr=True))
+
+
+def _backdrop(h: int, w: int) -> np.ndarray:
+    t = np.linspace(0.0, 1.0, h)[:, None, None]
+    return (_BACKDROP[0] * (1 - t) + _BACKDROP[1] * t) * np.ones((1, w, 1))
+
+
+def render_frames(mi, scene, cameras: list[Camera], *, spp: int, aovs: bool,
+                  progress: Callable[[int, int, float], None] | None = None):
+    """Render ``scene`` from each camera; yields ``(rgba (H, W, 4), albedo, normal, seconds)``."""
+    params = mi.traverse(scene)
+    for k, cam in enumerate(cameras):
+        params["sensor.to_world"] = mi.Transform4f(cam.to_world.tolist())
+        params.update()
+        t0 = _time.perf_counter()
+        img = np.array(mi.render(scene, spp=spp, seed=k), dtype=np.float32)
+        seconds = _time.perf_counter() - t0
+        if progress:
+            progress(k + 1, len(cameras), seconds)
+        yield img[..., :4], (img[..., 4:7] if aovs else None), (img[..., 7:10] if aovs else None), seconds
+
+
+def contact_sheet(images: list[np.ndarray], columns: int | None = None) -> np.ndarray:
+    """Tile ``(H, W, 3)`` images into one sheet, ``columns`` wide (default: about square)."""
+    n = len(images)
+    columns = columns or math.ceil(math.sqrt(n))
+    rows = math.ceil(n / columns)
+    h, w, c = images[0].shape
+    sheet = np.zeros((rows * h, columns * w, c), dtype=np.float32)
+    for i, im in enumerate(images):
+        r, col = divmod(i, columns)
+        sheet[r * h:(r + 1) * h, col * w:(col + 1) * w] = im
+    return sheet
+
+
+def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions | None = None, *,
+                 progress: Callable[[int, int, float], None] | None = None,
+                 name: str | None = None) -> RenderResult:
+    """Render the stage at ``path`` into ``out_dir`` (see the module docstring).
+
+    Files: ``NAME_####.png`` per frame (``NAME.png`` for a still), ``.exr`` with
+    ``exr``, and ``NAME_sheet.png`` for a turntable; each written atomically.
+    """
+    from ._mitsuba import load_mitsuba
+
+    options = options or RenderOptions()
+    options.check()
+    stage = prepare_stage(path, clip=options.clip, variants=options.variants)
+    if options.time is not None:
+        frame_time = float(options.time)
+    elif stage.HasAuthoredTimeCodeRange():
+        frame_time = float(stage.GetStartTimeCode())
+    else:
+        frame_time = None
+    meshes = read_stage(stage, frame_time)
+    mi = load_mitsuba(options.variant)
+    lo, hi = scene_bounds(meshes)
+    view_lo = lo.copy()
+    if options.focus != "body":
+        # frame the top of the figure: the points there, not the arms' reach
+        view_lo[1] = hi[1] - FOCUS[options.focus] * (hi[1] - lo[1])
+        top = np.concatenate([m.points[m.points[:, 1] >= view_lo[1]] for m in meshes])
+        view_lo, hi_view = top.min(axis=0), top.max(axis=0)
+    else:
+        hi_view = hi
+    camera = frame_bounds(view_lo, hi_view, width=options.width, height=options.height, fov_deg=options.fov_deg)
+    scene = mi.load_dict(mitsuba_scene(mi, meshes, camera, spp=options.spp,
+                                       ground=options.ground and not options.transparent,
+                                       aovs=options.denoise))
+    n = max(1, options.turntable)
+    centre = 0.5 * (view_lo + hi_view)
+    cameras = [camera.orbit(2 * math.pi * k / n, centre) for k in range(n)]
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    name = name or Path(path).stem
+    frames, exrs, seconds, alphas, shown = [], [], [], [], []
+    backdrop = _backdrop(options.height, options.width)
+    for k, (rgba, albedo, normal, sec) in enumerate(
+            render_frames(mi, scene, cameras, spp=options.spp, aovs=options.denoise, progress=progress)):
+        rgb, alpha = rgba[..., :3], rgba[..., 3:4]
+        if options.denoise:
+            rgb = denoise(rgb, albedo, normal)
+        stem = name if n == 1 else f"{name}_{k:04d}"
+        if options.exr:
+            exr = out_dir / f"{stem}.exr"
+            write_image(exr, np.concatenate([rgb, alpha], axis=-1))
+            exrs.append(exr)
+        if options.transparent:
+            # premultiplied colour → straight alpha for the PNG
+            straight = rgb / np.maximum(alpha, 1e-6)
+            picture = np.concatenate([linear_to_srgb(straight), alpha], axis=-1)
+        else:
+            picture = linear_to_srgb(rgb + (1.0 - alpha) * backdrop)
+        png = out_dir / f"{stem}.png"
+        write_image(png, picture)
+        frames.append(png)
+        shown.append(picture[..., :3])
+        seconds.append(sec)
+        alphas.append(alpha[..., 0])
+    sheet = None
+    if n > 1:
+        sheet = out_dir / f"{name}_sheet.png"
+        write_image(sheet, contact_sheet(shown))
+    return RenderResult(frames, exrs, sheet, seconds, camera, frame_time, alphas)

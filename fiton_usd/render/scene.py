@@ -1,0 +1,298 @@
+"""USD stage → Mitsuba scene: posed meshes, UsdPreviewSurface materials, a studio rig.
+
+:func:`read_stage` collects what a renderer needs at a time code — every
+visible mesh posed by UsdSkel (the points usdview would show), triangulated,
+with its face-varying ``st`` split into per-vertex texture coordinates, and its
+bound ``UsdPreviewSurface`` read into plain values. :func:`mitsuba_scene` turns
+that into a Mitsuba scene dict: principled BSDFs with bitmap textures, key,
+fill and rim area lights, a soft environment and a ground plane that catches
+contact shadows. Only this package imports ``mitsuba``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+log = logging.getLogger(__name__)
+
+__all__ = ["SurfaceMaterial", "RenderMesh", "read_stage", "mitsuba_scene", "split_face_varying"]
+
+
+@dataclass
+class SurfaceMaterial:
+    """The UsdPreviewSurface inputs we render (linear values; texture paths resolved)."""
+
+    diffuse: tuple[float, float, float] = (0.18, 0.18, 0.18)
+    diffuse_texture: str | None = None
+    roughness: float = 0.5
+    metallic: float = 0.0
+    ior: float = 1.5
+    clearcoat: float = 0.0
+    clearcoat_roughness: float = 0.01
+    opacity: float = 1.0
+
+
+@dataclass
+class RenderMesh:
+    """A triangle mesh ready for Mitsuba: ``points (V, 3)``, ``normals (V, 3)``, ``uv (V, 2)`` or None."""
+
+    path: str
+    points: np.ndarray
+    triangles: np.ndarray
+    normals: np.ndarray
+    uv: np.ndarray | None
+    material: SurfaceMaterial = field(default_factory=SurfaceMaterial)
+
+
+def split_face_varying(faces: np.ndarray, face_uv: np.ndarray | None):
+    """Split vertices where face corners disagree on their texture coordinate.
+
+    Args:
+        faces: ``(F, k)`` vertex indices; face_uv: ``(F, k)`` uv indices or None.
+
+    Returns:
+        ``vertex_of (N,)`` original vertex of each new vertex, ``uv_of (N,)`` its uv
+        index (or None), and ``faces (F, k)`` over the new vertices.
+    """
+    if face_uv is None:
+        return np.arange(faces.max() + 1), None, faces
+    pairs = np.stack([faces.ravel(), face_uv.ravel()], axis=1)
+    unique, inverse = np.unique(pairs, axis=0, return_inverse=True)
+    return unique[:, 0], unique[:, 1], inverse.reshape(faces.shape)
+
+
+def _fan(faces_flat: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Triangles ``(T, 3)`` fanning each polygon of a USD face list."""
+    tris = []
+    offsets = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    for n in np.unique(counts):
+        sel = offsets[counts == n]
+        poly = faces_flat[sel[:, None] + np.arange(n)]
+        for t in range(1, n - 1):
+            tris.append(np.stack([poly[:, 0], poly[:, t], poly[:, t + 1]], axis=1))
+    return np.concatenate(tris) if tris else np.zeros((0, 3), dtype=np.int64)
+
+
+def _read_material(prim) -> SurfaceMaterial:
+    from pxr import Sdf, UsdShade
+
+    material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+    out = SurfaceMaterial()
+    if not material:
+        return out
+    shader = material.ComputeSurfaceSource()[0]
+    if not shader or shader.GetIdAttr().Get() != "UsdPreviewSurface":
+        log.warning("<%s>: material is not a UsdPreviewSurface; rendering it grey", material.GetPath())
+        return out
+
+    def value(name):
+        inp = shader.GetInput(name)
+        if not inp:
+            return None, None
+        if inp.HasConnectedSource():
+            source = inp.GetConnectedSources()[0][0].source
+            tex = UsdShade.Shader(source.GetPrim())
+            if tex.GetIdAttr().Get() == "UsdUVTexture":
+                file_input = tex.GetInput("file")
+                asset = file_input.Get() if file_input else None
+                if not isinstance(asset, Sdf.AssetPath) or not asset.resolvedPath:
+                    raise InputError(
+                        f"<{tex.GetPath()}>: texture @{getattr(asset, 'path', '')}@ does not resolve; "
+                        "fix the path or run `fiton validate`"
+                    )
+                return None, asset.resolvedPath
+            return None, None
+        return inp.Get(), None
+
+    diffuse, texture = value("diffuseColor")
+    if diffuse is not None:
+        out.diffuse = tuple(float(c) for c in diffuse)
+    out.diffuse_texture = texture
+    for name, attr in (("roughness", "roughness"), ("metallic", "metallic"), ("ior", "ior"),
+                       ("clearcoat", "clearcoat"), ("clearcoatRoughness", "clearcoat_roughness"),
+                       ("opacity", "opacity")):
+        v, _ = value(name)
+        if v is not None:
+            setattr(out, attr, float(v))
+    return out
+
+
+def read_stage(stage, time=None) -> list[RenderMesh]:
+    """The visible meshes of ``stage`` at ``time``, posed by UsdSkel, as :class:`RenderMesh` es.
+
+    Raises:
+        InputError: the stage has no SkelRoot or no mesh, or a texture is missing
+            (the message names the prim and the file).
+    """
+    from pxr import Usd, UsdGeom
+
+    from ..usd.avatar import vertex_normals
+    from ..usd.skel import skel_roots, skinned_points
+
+    if not skel_roots(stage):
+        raise InputError(f"{stage.GetRootLayer().identifier}: the stage has no SkelRoot; "
+                         "fiton render draws avatar assets (write one with `fiton avatar`)")
+    code = Usd.TimeCode.Default() if time is None else Usd.TimeCode(time)
+    points = skinned_points(stage, code)
+    meshes = []
+    for path, pts in points.items():
+        prim = stage.GetPrimAtPath(path)
+        img = UsdGeom.Imageable(prim)
+        if img.ComputeVisibility(code) == UsdGeom.Tokens.invisible:
+            continue
+        if img.ComputePurpose() not in (UsdGeom.Tokens.default_, UsdGeom.Tokens.render):
+            continue
+        mesh = UsdGeom.Mesh(prim)
+        counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(code), dtype=np.int64)
+        flat = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(code), dtype=np.int64)
+        st = UsdGeom.PrimvarsAPI(prim).GetPrimvar("st")
+        corner_uv = None
+        uv_values = None
+        if st and st.HasValue():
+            uv_values = np.asarray(st.Get(code), dtype=np.float64)
+            interp = st.GetInterpolation()
+            indices = np.asarray(st.GetIndices(code), dtype=np.int64) if st.IsIndexed() else None
+            if interp == UsdGeom.Tokens.faceVarying:
+                corner_uv = indices if indices is not None else np.arange(len(flat))
+            elif interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
+                corner_uv = (indices if indices is not None else np.arange(len(pts)))[flat]
+        tri_corners = _fan(np.arange(len(flat)), counts)  # triangles over face corners
+        tri_v = flat[tri_corners]
+        normals = vertex_normals(pts, tri_v)
+        tri_uv = corner_uv[tri_corners] if corner_uv is not None else None
+        vertex_of, uv_of, tris = split_face_varying(tri_v, tri_uv)
+        uv = None
+        if uv_of is not None:
+            uv = uv_values[uv_of].astype(np.float32)
+        meshes.append(RenderMesh(
+            path=path, points=pts[vertex_of].astype(np.float32), triangles=tris.astype(np.uint32),
+            normals=normals[vertex_of], uv=uv, material=_read_material(prim)))
+    if not meshes:
+        raise InputError(f"{stage.GetRootLayer().identifier}: no visible mesh to render")
+    return meshes
+
+
+def _bsdf(mi, material: SurfaceMaterial, cache: dict):
+    base = ({"type": "bitmap", "filename": material.diffuse_texture}
+            if material.diffuse_texture else {"type": "rgb", "value": list(material.diffuse)})
+    key = (material.diffuse_texture, material.diffuse, material.roughness, material.metallic,
+           material.ior, material.clearcoat, material.clearcoat_roughness)
+    if key not in cache:
+        cache[key] = mi.load_dict({
+            "type": "principled",
+            "base_color": base,
+            "roughness": float(np.clip(material.roughness, 0.02, 1.0)),
+            "metallic": float(material.metallic),
+            "eta": float(max(material.ior, 1.0001)),
+            "clearcoat": float(material.clearcoat),
+            "clearcoat_gloss": float(1.0 - material.clearcoat_roughness),
+        })
+    return cache[key]
+
+
+def mitsuba_mesh(mi, mesh: RenderMesh, bsdf):
+    """A Python-built ``mi.Mesh`` (v flipped: Mitsuba's texture origin is at the top)."""
+    props = mi.Properties()
+    props["bsdf"] = bsdf
+    m = mi.Mesh(mesh.path, len(mesh.points), len(mesh.triangles), props,
+                has_vertex_normals=True, has_vertex_texcoords=mesh.uv is not None)
+    params = mi.traverse(m)
+    params["vertex_positions"] = mi.Float(mesh.points.ravel().astype(np.float32))
+    params["vertex_normals"] = mi.Float(mesh.normals.ravel().astype(np.float32))
+    params["faces"] = mi.UInt32(mesh.triangles.ravel())
+    if mesh.uv is not None:
+        uv = mesh.uv.copy()
+        uv[:, 1] = 1.0 - uv[:, 1]
+        params["vertex_texcoords"] = mi.Float(uv.ravel().astype(np.float32))
+    params.update()
+    return m
+
+
+def studio_rig(mi, lo: np.ndarray, hi: np.ndarray, *, ground: bool = True) -> dict:
+    """Key, fill and rim area lights around the box ``lo..hi``, a soft environment, a floor."""
+    centre = 0.5 * (lo + hi)
+    size = float(np.max(hi - lo))
+    T = mi.ScalarTransform4f
+
+    def light(direction, distance, extent, radiance):
+        origin = centre + distance * size * np.asarray(direction, dtype=np.float64) / np.linalg.norm(direction)
+        return {
+            "type": "rectangle",
+            "to_world": T().look_at(origin=origin.tolist(), target=centre.tolist(), up=[0, 1, 0])
+            @ T().scale([extent * size, extent * size, 1.0]),
+            "emitter": {"type": "area", "radiance": {"type": "rgb", "value": radiance}},
+        }
+
+    rig = {
+        "key": light([-1.0, 1.1, 1.3], 1.6, 0.35, [14.0, 13.2, 12.0]),
+        "fill": light([1.4, 0.4, 1.0], 1.8, 0.6, [2.2, 2.3, 2.6]),
+        "rim": light([0.6, 1.2, -1.4], 1.5, 0.25, [12.0, 12.0, 12.0]),
+        "environment": {"type": "constant", "radiance": {"type": "rgb", "value": [0.12, 0.12, 0.13]}},
+    }
+    if ground:
+        rig["ground"] = {
+            "type": "rectangle",
+            "to_world": T().translate([float(centre[0]), float(lo[1]) - 1e-4, float(centre[2])])
+            @ T().rotate([1, 0, 0], -90) @ T().scale(4.0 * size),
+            "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.42, 0.42, 0.43]}},
+        }
+    return rig
+
+
+def mitsuba_scene(mi, meshes: list[RenderMesh], camera, *, spp: int, ground: bool = True,
+                  aovs: bool = False, max_depth: int = 8) -> dict:
+    """The Mitsuba scene dict for ``meshes`` seen by ``camera`` (see the module docstring).
+
+    With ``aovs`` the film gets ``albedo`` and ``normal`` channels after RGBA (the
+    denoiser's guides).
+    """
+    lo = np.min([m.points.min(axis=0) for m in meshes], axis=0).astype(np.float64)
+    hi = np.max([m.points.max(axis=0) for m in meshes], axis=0).astype(np.float64)
+    path = {"type": "path", "max_depth": max_depth, "hide_emitters": True}
+    integrator = ({"type": "aov", "aovs": "albedo:albedo,normal:sh_normal", "integrator": path}
+                  if aovs else path)
+    scene = {
+        "type": "scene",
+        "integrator": integrator,
+        "sensor": {
+            "type": "perspective",
+            "fov": float(camera.fov_deg),
+            "fov_axis": "x",
+            "to_world": mi.ScalarTransform4f(camera.to_world.tolist()),
+            "film": {"type": "hdrfilm", "width": camera.width, "height": camera.height,
+                     "pixel_format": "rgba",
+                     # a 1-pixel box keeps the noise uncorrelated between pixels, which the
+                     # denoiser needs (a gaussian filter smears it into blotches it keeps)
+                     "rfilter": {"type": "box" if aovs else "gaussian"}},
+            "sampler": {"type": "independent", "sample_count": int(spp)},
+        },
+    }
+    scene.update(studio_rig(mi, lo, hi, ground=ground))
+    cache: dict = {}
+    for i, m in enumerate(meshes):
+        scene[f"mesh_{i:03d}"] = mitsuba_mesh(mi, m, _bsdf(mi, m.material, cache))
+    return scene
+
+
+def scene_bounds(meshes: list[RenderMesh]) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.min([m.points.min(axis=0) for m in meshes], axis=0).astype(np.float64)
+    hi = np.max([m.points.max(axis=0) for m in meshes], axis=0).astype(np.float64)
+    return lo, hi
+
+
+def write_ply_meshes(meshes: list[RenderMesh], folder: Path) -> list[Path]:
+    """The meshes as binary PLY files (for rendering them with Mitsuba's own loader, in benches)."""
+    from ..export.mesh import write_ply
+
+    paths = []
+    for i, m in enumerate(meshes):
+        p = Path(folder) / f"mesh_{i:03d}.ply"
+        write_ply(p, m.points, m.triangles.astype(np.int64), normals=m.normals, uv=m.uv)
+        paths.append(p)
+    return paths
