@@ -63,22 +63,24 @@ def write_obj(
 
 
 def write_ply(path: str | Path, vertices: np.ndarray, faces: np.ndarray, *,
-              normals: np.ndarray | None = None, uv: np.ndarray | None = None, **_: object) -> None:
+              vertex_normals: np.ndarray | None = None, vertex_uv: np.ndarray | None = None,
+              **_: object) -> None:
     """Write ``vertices (V, 3)`` and ``faces (F, k)`` as binary little-endian PLY.
 
-    Optional per-vertex ``normals (V, 3)`` and ``uv (V, 2)`` (USD convention, v up)
-    become ``nx ny nz`` and ``u v`` properties.
+    Optional ``vertex_normals (V, 3)`` and ``vertex_uv (V, 2)`` (USD convention, v
+    up) become ``nx ny nz`` and ``u v`` properties (face-varying ``uv`` of OBJ
+    writers is ignored: PLY has no face-varying attributes).
     """
     vertices, faces = _check(vertices, faces)
     k = faces.shape[1]
     fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
     columns = [vertices]
-    if normals is not None:
+    if vertex_normals is not None:
         fields += [("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4")]
-        columns.append(np.asarray(normals))
-    if uv is not None:
+        columns.append(np.asarray(vertex_normals))
+    if vertex_uv is not None:
         fields += [("u", "<f4"), ("v", "<f4")]
-        columns.append(np.asarray(uv))
+        columns.append(np.asarray(vertex_uv))
     data = np.concatenate(columns, axis=1).astype("<f4")
     if data.shape[0] != len(vertices):
         raise ShapeError("normals and uv must have one row per vertex")

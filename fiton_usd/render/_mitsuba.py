@@ -35,7 +35,8 @@ def find_llvm() -> str | None:
     found = []
     for pattern in _SEARCH:
         for folder in glob.glob(pattern):
-            for name in glob.glob(os.path.join(folder, "libLLVM*.so*")) + glob.glob(os.path.join(folder, "libLLVM*.dylib")):
+            names = glob.glob(os.path.join(folder, "libLLVM*.so*")) + glob.glob(os.path.join(folder, "libLLVM*.dylib"))
+            for name in names:
                 v = _version(name)
                 if v >= MIN_LLVM:
                     found.append((v, name))

@@ -293,6 +293,6 @@ def write_ply_meshes(meshes: list[RenderMesh], folder: Path) -> list[Path]:
     paths = []
     for i, m in enumerate(meshes):
         p = Path(folder) / f"mesh_{i:03d}.ply"
-        write_ply(p, m.points, m.triangles.astype(np.int64), normals=m.normals, uv=m.uv)
+        write_ply(p, m.points, m.triangles.astype(np.int64), vertex_normals=m.normals, vertex_uv=m.uv)
         paths.append(p)
     return paths
