@@ -12,13 +12,14 @@ import sys
 
 from .. import __version__
 from ..errors import FitonError
-from . import avatar_cmd, mesh_cmd, models_cmd, render_cmd, validate_cmd
+from . import avatar_cmd, inspect_cmd, mesh_cmd, models_cmd, package_cmd, render_cmd, validate_cmd
 
 log = logging.getLogger(__name__)
 
 #: Subcommand modules: each has ``add_parser(subparsers)`` and ``run(args) -> int``.
 COMMANDS = {"models": models_cmd, "mesh": mesh_cmd, "avatar": avatar_cmd,
-            "validate": validate_cmd, "render": render_cmd}
+            "validate": validate_cmd, "render": render_cmd,
+            "inspect": inspect_cmd, "package": package_cmd}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -53,6 +54,12 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     except KeyboardInterrupt:
         print(f"fiton {args.command}: interrupted; no partial output was kept", file=sys.stderr)
+        return 1
+    except Exception as exc:
+        if args.verbose >= 2:
+            raise
+        print(f"fiton {args.command}: failed: {exc!r} (a bug: run with -vv for the traceback and "
+              "report it)", file=sys.stderr)
         return 1
 
 

@@ -1,0 +1,35 @@
+"""``fiton package``: a usdz of an asset with its textures, checked by USD's usdz validators."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+
+from .render_cmd import _variant
+
+log = logging.getLogger(__name__)
+
+HELP = "package a stage and its textures as usdz (variant sets kept; --arkit flattens one selection)"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser("package", help=HELP, description=HELP + ".",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("stage", metavar="STAGE", help="the asset's root layer")
+    p.add_argument("--usdz", required=True, metavar="OUT.usdz", help="the package to write")
+    p.add_argument("--arkit", action="store_true",
+                   help="ARKit's packager: flattens the stage, baking in one selection of each variant set")
+    p.add_argument("--variant", type=_variant, action="append", default=[], metavar="SET=VALUE",
+                   help="with --arkit: the variant to bake in (repeatable)")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..usd.package import package_usdz
+
+    findings = package_usdz(args.stage, args.usdz, arkit=args.arkit, variants=dict(args.variant))
+    for f in findings:
+        print(f)
+    errors = [f for f in findings if f.severity == "error"]
+    print(f"wrote {args.usdz}: usdz validators {'failed' if errors else 'passed'} ({len(findings)} findings)")
+    return 1 if errors else 0

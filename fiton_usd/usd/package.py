@@ -1,0 +1,90 @@
+"""usdz packaging: the asset with its textures, variant sets kept (ARKit's flattened form on request)."""
+
+from __future__ import annotations
+
+import logging
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+
+from pxr import Sdf, Usd, UsdUtils, UsdValidation
+
+from .._atomic import atomic_path
+from ..errors import FitonError, InputError
+from .validate import Finding, check_asset_paths, open_stage
+
+log = logging.getLogger(__name__)
+
+__all__ = ["package_usdz", "usdz_findings"]
+
+
+def usdz_findings(path: str | Path) -> list[Finding]:
+    """USD's usdz validators (``UsdzValidators``) over a package."""
+    stage = Usd.Stage.Open(str(path))
+    context = UsdValidation.ValidationContext(keywords=["UsdzValidators"])
+    out = []
+    for err in context.Validate(stage):
+        if err.HasNoError():
+            continue
+        severity = "error" if err.GetType() == UsdValidation.ValidationErrorType.Error else "warning"
+        validator = err.GetValidator()
+        out.append(Finding(validator.GetMetadata().name if validator else err.GetName(), severity, "",
+                           err.GetMessage()))
+    return out
+
+
+def _selection_layer(stage_path: Path, root: str, selections: Mapping[str, str], folder: Path) -> Path:
+    """A layer over the asset that selects ``selections`` on ``root`` (for the flattening packager)."""
+    target = folder / f"{stage_path.stem}.usda"  # the package's root layer is named after it
+    layer = Sdf.Layer.CreateNew(str(target))
+    layer.subLayerPaths = [str(stage_path.resolve())]
+    source = Sdf.Layer.FindOrOpen(str(stage_path))
+    layer.defaultPrim = source.defaultPrim
+    for key in ("upAxis", "metersPerUnit"):
+        if key in source.pseudoRoot.ListInfoKeys():
+            layer.pseudoRoot.SetInfo(key, source.pseudoRoot.GetInfo(key))
+    spec = Sdf.CreatePrimInLayer(layer, root)
+    spec.specifier = Sdf.SpecifierOver
+    for name, value in selections.items():
+        spec.variantSelections[name] = value
+    layer.Save()
+    return target
+
+
+def package_usdz(stage_path: str | Path, out: str | Path, *, arkit: bool = False,
+                 variants: Mapping[str, str] | None = None) -> list[Finding]:
+    """Write ``out`` (.usdz) from ``stage_path``; return the usdz validators' findings.
+
+    The default packager keeps variant sets (outfits, clips). ``arkit`` uses
+    ARKit's packager, which flattens the stage: the current selections, or
+    ``variants``, are baked in and the variant sets are gone.
+
+    Raises:
+        InputError: the stage does not open, a texture is missing, or a variant
+            does not exist (the message lists the valid ones).
+        FitonError: packaging failed; nothing is written.
+    """
+    from ..render.render import prepare_stage
+
+    stage_path, out = Path(stage_path), Path(out)
+    if out.suffix.lower() != ".usdz":
+        raise InputError(f"--usdz {str(out)!r}: the package name must end in .usdz")
+    stage = open_stage(stage_path)
+    missing = check_asset_paths(stage, None)
+    if missing:
+        raise InputError(missing[0].GetMessage() + "; fix it before packaging")
+    if variants and not arkit:
+        raise InputError("--variant selects what --arkit bakes in; the default package keeps every variant")
+    if variants:
+        prepare_stage(stage_path, variants=variants)  # checks names, listing the valid ones
+    with tempfile.TemporaryDirectory() as scratch, atomic_path(out, suffix=".usdz") as tmp:
+        if arkit:
+            source = _selection_layer(stage_path, str(stage.GetDefaultPrim().GetPath()), variants or {},
+                                      Path(scratch))
+            ok = UsdUtils.CreateNewARKitUsdzPackage(Sdf.AssetPath(str(source)), str(tmp))
+        else:
+            ok = UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(stage_path)), str(tmp))
+        if not ok:
+            raise FitonError(f"USD could not package {str(stage_path)!r} into {str(out)!r}")
+        findings = usdz_findings(tmp)
+    return findings
