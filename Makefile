@@ -10,21 +10,25 @@ setup: $(STAMP)
 	@sh tools/setup_llvm.sh
 
 # Re-installs only when the project's metadata changes.
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml tools/setup_venv.sh
 	@sh tools/setup_venv.sh "$(PYTHON)" "$(VENV)"
 	@touch $@
 
 demo: setup
 	$(BIN)/fiton models
-	$(BIN)/fiton mesh --model open-body --out renders/demo/open-body.obj
-	$(BIN)/fiton mesh --model open-body --phenotype gender=1,height=0.8,weight=0.6 --out renders/demo/open-body-tall-male.ply
-	$(BIN)/fiton mesh --model open-head --expression jawOpen=0.5,mouthSmileLeft=0.6,mouthSmileRight=0.6 --out renders/demo/open-head-smile.obj
+	$(BIN)/fiton avatar --name Default --out renders/demo/Default
+	$(BIN)/fiton validate renders/demo/Default/Default.usda
+	$(BIN)/fiton inspect --history renders/demo/Default/Default.usda
+	$(BIN)/fiton render renders/demo/Default/Default.usda --turntable 8 --size 384x512 --spp 16 --denoise --out renders/demo/turntable
+	$(BIN)/fiton render renders/demo/Default/Default.usda --focus head --size 512x512 --spp 32 --denoise --out renders/demo/head
+	$(BIN)/fiton package renders/demo/Default/Default.usda --usdz renders/demo/Default.usdz
 
 test: setup
 	$(BIN)/python -m pytest -q
 
 bench: setup
 	$(BIN)/python tools/bench_models.py
+	$(BIN)/python tools/bench_render.py
 
 eval: setup
 	$(BIN)/python tools/eval_models.py

@@ -1,0 +1,126 @@
+"""Benchmarks of the asset and render layers: write, open, render, denoise.
+
+Figures (medians of repeated runs in one process; 2-core machines are noisy):
+
+- writing the default avatar asset (Avatar + layers + textures), target <= 1 s;
+- opening and composing it (open + traverse), target <= 0.3 s;
+- one 512x512, 64 spp frame through `render_stage`'s path (stage -> UsdSkel
+  posing -> Mitsuba scene -> render) against Mitsuba rendering the same posed
+  meshes loaded from PLY files in the same scene, target ratio <= 1.2;
+- 16 spp + OIDN denoising and plain 64 spp against a 512 spp reference: PSNR
+  and seconds (denoised 16 spp should win on both).
+
+Usage: python tools/bench_render.py [--repeat N] [--size PX]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from fiton_usd import models  # noqa: E402
+from fiton_usd.assemble import body_avatar  # noqa: E402
+from fiton_usd.render._mitsuba import load_mitsuba  # noqa: E402
+from fiton_usd.render.camera import frame_bounds  # noqa: E402
+from fiton_usd.render.render import denoise, prepare_stage  # noqa: E402
+from fiton_usd.render.scene import mitsuba_scene, read_stage, scene_bounds, write_ply_meshes  # noqa: E402
+from fiton_usd.usd import write_avatar  # noqa: E402
+
+
+def timed(fn, repeat: int) -> tuple[float, object]:
+    times, out = [], None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times), out
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    a, b = np.clip(a, 0, 1), np.clip(b, 0, 1)
+    return float(10 * np.log10(1.0 / np.mean((a - b) ** 2)))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--size", type=int, default=512)
+    args = parser.parse_args(argv)
+    body = models.load("open-body")
+    mi = load_mitsuba()
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        write_s, root = timed(lambda: write_avatar(body_avatar(body, name="Bench"), tmp / "Bench"), args.repeat)
+        from pxr import Usd
+
+        import shutil
+
+        copies = iter(shutil.copytree(root.parent, tmp / f"copy{i}") / root.name for i in range(args.repeat * 3))
+
+        def open_and_compose():
+            # a fresh copy each time: USD's layer registry would otherwise serve cached layers
+            stage = Usd.Stage.Open(str(next(copies)))
+            return sum(1 for _ in stage.Traverse())
+
+        open_s, _ = timed(open_and_compose, args.repeat * 3)
+
+        def ours(spp, aovs=False):
+            stage = prepare_stage(root, clip="apose")
+            meshes = read_stage(stage, None)
+            lo, hi = scene_bounds(meshes)
+            cam = frame_bounds(lo, hi, width=args.size, height=args.size)
+            scene = mi.load_dict(mitsuba_scene(mi, meshes, cam, spp=spp, aovs=aovs))
+            return np.array(mi.render(scene, spp=spp), dtype=np.float32)
+
+        meshes = read_stage(prepare_stage(root, clip="apose"), None)
+        lo, hi = scene_bounds(meshes)
+        cam = frame_bounds(lo, hi, width=args.size, height=args.size)
+        plys = write_ply_meshes(meshes, tmp)
+
+        def direct(spp):
+            scene = mitsuba_scene(mi, meshes, cam, spp=spp)
+            for i, path in enumerate(plys):
+                bsdf = scene[f"mesh_{i:03d}"].bsdf()
+                scene[f"mesh_{i:03d}"] = {"type": "ply", "filename": str(path), "bsdf": bsdf}
+            return np.array(mi.render(mi.load_dict(scene), spp=spp), dtype=np.float32)
+
+        ours(4), direct(4)  # JIT warm-up of both paths
+        direct_s, _ = timed(lambda: direct(64), args.repeat)
+        ours_s, _ = timed(lambda: ours(64), args.repeat)
+        reference = ours(512, aovs=True)[..., :3]
+        plain_s, plain = timed(lambda: ours(64, aovs=True)[..., :3], 1)  # same 1-px box film
+
+        def denoised():
+            img = ours(16, aovs=True)
+            return denoise(img[..., :3], img[..., 4:7], img[..., 7:10])
+
+        den_s, den = timed(denoised, args.repeat)
+    print(f"{'figure':52s} {'value':>10s} {'target':>10s}")
+    rows = [
+        ("write default avatar asset (s)", write_s, 1.0, "<="),
+        ("open + compose it (s)", open_s, 0.3, "<="),
+        (f"frame {args.size}^2 64 spp, Mitsuba on PLY meshes (s)", direct_s, None, ""),
+        (f"frame {args.size}^2 64 spp, fiton render path (s)", ours_s, None, ""),
+        ("  ratio fiton / direct", ours_s / direct_s, 1.2, "<="),
+        ("64 spp plain: PSNR vs 512 spp (dB)", psnr(plain, reference), None, ""),
+        ("64 spp plain: seconds", plain_s, None, ""),
+        ("16 spp + OIDN: PSNR vs 512 spp (dB)", psnr(den, reference), psnr(plain, reference), ">="),
+        ("16 spp + OIDN: seconds", den_s, plain_s, "<="),
+    ]
+    for name, value, target, op in rows:
+        ok = "" if target is None else ("  ok" if (value <= target if op == "<=" else value >= target) else "  MISSED")
+        print(f"{name:52s} {value:10.3f} {'' if target is None else f'{op}{target:8.3f}'}{ok}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
