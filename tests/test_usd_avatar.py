@@ -156,3 +156,16 @@ def test_avatar_bad_input_exits_2_and_writes_nothing(argv, message, tmp_path, ca
     assert main(argv) == 2
     assert message in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_other_usd_tools_find_the_schemas_through_pxr_pluginpath(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    script = ("from pxr import Usd; "
+              "d = Usd.SchemaRegistry().FindAppliedAPIPrimDefinition('FitOnAvatarAPI'); "
+              "print(sorted(d.GetPropertyNames())[0])")
+    env = dict(os.environ, PXR_PLUGINPATH_NAME=str(SCHEMA_DIR))
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "fiton:avatar:bodyModel"  # no fiton_usd import in that process

@@ -60,9 +60,9 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         write_s, root = timed(lambda: write_avatar(body_avatar(body, name="Bench"), tmp / "Bench"), args.repeat)
-        from pxr import Usd
-
         import shutil
+
+        from pxr import Usd
 
         copies = iter(shutil.copytree(root.parent, tmp / f"copy{i}") / root.name for i in range(args.repeat * 3))
 
