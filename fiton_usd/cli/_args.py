@@ -4,12 +4,36 @@ from __future__ import annotations
 
 import argparse
 import logging
+import re
 
 import numpy as np
 
 log = logging.getLogger(__name__)
 
-__all__ = ["float_list", "key_values", "phenotype_values", "resolve_phenotype"]
+__all__ = ["subcommand", "image_size", "variant_selection", "float_list", "key_values", "phenotype_values", "resolve_phenotype"]
+
+
+def subcommand(sub: argparse._SubParsersAction, name: str, summary: str) -> argparse.ArgumentParser:
+    """A subcommand parser whose ``--help`` shows every default."""
+    return sub.add_parser(name, help=summary, description=summary + ".",
+                          formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+
+
+def image_size(text: str) -> tuple[int, int]:
+    """``"512x384"`` or ``"512"`` → ``(width, height)`` (argparse type)."""
+    m = re.fullmatch(r"(\d+)(?:x(\d+))?", text)
+    if not m:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a size; give WIDTHxHEIGHT or one number, e.g. 512x512")
+    w = int(m.group(1))
+    return w, int(m.group(2) or w)
+
+
+def variant_selection(text: str) -> tuple[str, str]:
+    """``"upper=tshirt"`` → ``("upper", "tshirt")`` (argparse type)."""
+    name, sep, value = text.partition("=")
+    if not sep or not name or not value:
+        raise argparse.ArgumentTypeError(f"{text!r} is not SET=VALUE, e.g. --variant upper=tshirt")
+    return name, value
 
 
 def float_list(text: str) -> np.ndarray:

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from ..errors import InputError
-from ._args import float_list, phenotype_values, resolve_phenotype
+from ._args import float_list, phenotype_values, resolve_phenotype, subcommand
 
 log = logging.getLogger(__name__)
 
@@ -16,8 +16,7 @@ HELP = "write an avatar asset (UsdSkel stage, materials, clips) from body-model 
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser("avatar", help=HELP, description=HELP + ".",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = subcommand(sub, "avatar", HELP)
     p.add_argument("--model", default="open-body", help="body model name or official model file")
     p.add_argument("--shape", type=float_list, metavar="V1,V2,…", help="shape coefficients (σ units)")
     p.add_argument("--phenotype", type=phenotype_values, metavar="NAME=VALUE,…",

@@ -7,14 +7,15 @@ import json
 import logging
 import sys
 
+from ._args import subcommand
+
 log = logging.getLogger(__name__)
 
 HELP = "summarise a stage: prims, kinds, variants, skeleton, meshes, materials, clips, build layers"
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser("inspect", help=HELP, description=HELP + ".",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = subcommand(sub, "inspect", HELP)
     p.add_argument("stage", metavar="STAGE", help="the stage to inspect")
     p.add_argument("--history", action="store_true", help="list the build layers with their figures")
     p.add_argument("--json", action="store_true", help="print JSON for machines")

@@ -8,7 +8,7 @@ import logging
 import numpy as np
 
 from ..errors import InputError
-from ._args import float_list, key_values, phenotype_values, resolve_phenotype
+from ._args import float_list, key_values, phenotype_values, resolve_phenotype, subcommand
 
 log = logging.getLogger(__name__)
 
@@ -16,8 +16,7 @@ HELP = "write a model's mesh (shape or phenotype applied, rest pose) as OBJ or P
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser("mesh", help=HELP, description=HELP + ".",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = subcommand(sub, "mesh", HELP)
     p.add_argument("--model", default="open-body", help="model name or official model file")
     p.add_argument("--shape", type=float_list, metavar="V1,V2,…",
                    help="shape (head: identity) coefficients, in standard deviations")

@@ -7,14 +7,15 @@ import json
 import logging
 import sys
 
+from ._args import subcommand
+
 log = logging.getLogger(__name__)
 
 HELP = "list models: vertices, faces, joints, shape and expression dimensions, licence"
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser("models", help=HELP, description=HELP + ".",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = subcommand(sub, "models", HELP)
     p.add_argument("specs", nargs="*", metavar="MODEL",
                    help="model names or files to describe (default: the embedded models)")
     p.add_argument("--json", action="store_true", help="print JSON for machines")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
-from .render_cmd import _variant
+from ._args import subcommand, variant_selection
 
 log = logging.getLogger(__name__)
 
@@ -13,13 +13,12 @@ HELP = "package a stage and its textures as usdz (variant sets kept; --arkit fla
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser("package", help=HELP, description=HELP + ".",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = subcommand(sub, "package", HELP)
     p.add_argument("stage", metavar="STAGE", help="the asset's root layer")
     p.add_argument("--usdz", required=True, metavar="OUT.usdz", help="the package to write")
     p.add_argument("--arkit", action="store_true",
                    help="ARKit's packager: flattens the stage, baking in one selection of each variant set")
-    p.add_argument("--variant", type=_variant, action="append", default=[], metavar="SET=VALUE",
+    p.add_argument("--variant", type=variant_selection, action="append", default=[], metavar="SET=VALUE",
                    help="with --arkit: the variant to bake in (repeatable)")
     return p
 

@@ -4,42 +4,26 @@ from __future__ import annotations
 
 import argparse
 import logging
-import re
 import sys
 
 from ..errors import InputError
+from ._args import image_size, subcommand, variant_selection
 
 log = logging.getLogger(__name__)
 
 HELP = "render a stage with Mitsuba: a still or a turntable, PNG (and EXR), contact sheet"
 
 
-def _size(text: str) -> tuple[int, int]:
-    m = re.fullmatch(r"(\d+)(?:x(\d+))?", text)
-    if not m:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a size; give WIDTHxHEIGHT or one number, e.g. 512x512")
-    w = int(m.group(1))
-    return w, int(m.group(2) or w)
-
-
-def _variant(text: str) -> tuple[str, str]:
-    name, sep, value = text.partition("=")
-    if not sep or not name or not value:
-        raise argparse.ArgumentTypeError(f"{text!r} is not SET=VALUE, e.g. --variant upper=tshirt")
-    return name, value
-
-
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser("render", help=HELP, description=HELP + ".",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = subcommand(sub, "render", HELP)
     p.add_argument("stage", metavar="STAGE", help="the stage to render")
     p.add_argument("--time", type=float, help="time code (default: the stage's start time)")
     p.add_argument("--clip", help="animation clip (the asset's 'clip' variant), e.g. arms_raise")
-    p.add_argument("--variant", type=_variant, action="append", default=[], metavar="SET=VALUE",
+    p.add_argument("--variant", type=variant_selection, action="append", default=[], metavar="SET=VALUE",
                    help="select a variant on the default prim (repeatable)")
     p.add_argument("--turntable", type=int, default=0, metavar="N",
                    help="render an orbit of N frames and a contact sheet (0: one still)")
-    p.add_argument("--size", type=_size, default=(512, 512), metavar="WxH", help="image size in pixels")
+    p.add_argument("--size", type=image_size, default=(512, 512), metavar="WxH", help="image size in pixels")
     p.add_argument("--spp", type=int, default=64, help="samples per pixel")
     p.add_argument("--denoise", action="store_true",
                    help="denoise with Intel Open Image Denoise (extra 'render': mitsuba-oidn)")

@@ -7,14 +7,15 @@ import json
 import logging
 import sys
 
+from ._args import subcommand
+
 log = logging.getLogger(__name__)
 
 HELP = "validate a stage with USD's validators and fiton's rules (exit 0 clean, 1 failed, 2 unreadable)"
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser("validate", help=HELP, description=HELP + ".",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = subcommand(sub, "validate", HELP)
     p.add_argument("stage", nargs="?", metavar="STAGE", help="the stage to check (.usda/.usdc/.usdz)")
     p.add_argument("--strict", action="store_true", help="warnings fail the check too")
     p.add_argument("--dump-rules", action="store_true", help="list the rules that run, and exit")
