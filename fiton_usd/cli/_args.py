@@ -10,7 +10,10 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-__all__ = ["subcommand", "image_size", "variant_selection", "float_list", "key_values", "phenotype_values", "resolve_phenotype"]
+__all__ = [
+    "subcommand", "image_size", "variant_selection", "float_list", "key_values",
+    "phenotype_values", "resolve_phenotype",
+]
 
 
 def subcommand(sub: argparse._SubParsersAction, name: str, summary: str) -> argparse.ArgumentParser:
