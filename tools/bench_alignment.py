@@ -87,10 +87,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{args.cases} cases, rotations <= 30°, shifts <= 5 cm, scale {'±10 %' if not args.no_scale else 'none'}")
     print(f"{'method':18s} {'rot° med/max':>16s} {'trans mm med/max':>18s} {'gap mm med/max':>16s} "
           f"{'iters med':>9s} {'ms med':>8s} {'converged':>9s}")
+    def mm(r, key):
+        return f"{np.median(r[key]):7.3f}/{np.max(r[key]):7.3f}"
+
     for name, r in results.items():
-        def mm(key):
-            return f"{np.median(r[key]):7.3f}/{np.max(r[key]):7.3f}"
-        print(f"{name:18s} {mm('rot_deg'):>16s} {mm('trans_mm'):>18s} {mm('gap_mm'):>16s} "
+        print(f"{name:18s} {mm(r, 'rot_deg'):>16s} {mm(r, 'trans_mm'):>18s} {mm(r, 'gap_mm'):>16s} "
               f"{np.median(r['iters']):9.0f} {np.median(r['ms']):8.3f} {np.mean(r['converged']):9.0%}")
     speed = np.median(results["paper (gaussian)"]["ms"]) / np.median(results["procrustes"]["ms"])
     print(f"procrustes is {speed:.0f}x faster than the paper method (gaussian weighting), medians")
