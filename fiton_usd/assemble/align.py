@@ -245,15 +245,18 @@ def align_paper(head_points: np.ndarray, body_loop: np.ndarray, target: PaperTar
     for _ in range(rounds):
         moved = 0.0
         for _ in range(20):  # the y and z searches alternate until both settle
-            dy, iy, _, cy = _search(lambda a, rx=rx, ry=ry, rz=rz: e_y(rx, ry + a, rz), step0=1.0, max_iter=max_iter, tol=tol_deg)
+            dy, iy, _, cy = _search(lambda a, rx=rx, ry=ry, rz=rz: e_y(rx, ry + a, rz),
+                                    step0=1.0, max_iter=max_iter, tol=tol_deg)
             ry += dy
-            dz, iz, _, cz = _search(lambda a, rx=rx, ry=ry, rz=rz: e_z(rx, ry, rz + a), step0=1.0, max_iter=max_iter, tol=tol_deg)
+            dz, iz, _, cz = _search(lambda a, rx=rx, ry=ry, rz=rz: e_z(rx, ry, rz + a),
+                                    step0=1.0, max_iter=max_iter, tol=tol_deg)
             rz += dz
             iterations += iy + iz
             moved += abs(dy) + abs(dz)
             if abs(dy) < tol_deg and abs(dz) < tol_deg:
                 break
-        dx, ix, ex, cx = _search(lambda a, rx=rx, ry=ry, rz=rz: e_x(rx + a, ry, rz), step0=1.0, max_iter=max_iter, tol=tol_deg)
+        dx, ix, ex, cx = _search(lambda a, rx=rx, ry=ry, rz=rz: e_x(rx + a, ry, rz),
+                                 step0=1.0, max_iter=max_iter, tol=tol_deg)
         rx += dx
         iterations += ix
         moved += abs(dx)
