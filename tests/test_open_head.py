@@ -98,3 +98,12 @@ def test_identity_components_change_the_face(open_head):
         beta[k] = 1.0
         moved = np.linalg.norm(open_head.forward(shape=beta, dtype=np.float64).vertices - rest, axis=1)
         assert moved.max() > 0.002
+
+
+def test_head_eyes_and_joints_sit_where_the_body_has_them(open_body, open_head):
+    body = open_body.forward(dtype=np.float64)
+    head = open_head.forward(dtype=np.float64)
+    assert np.abs(head.eye_vertices - body.eye_vertices).max() < 1e-5
+    names = list(open_body.joint_names)
+    assert np.linalg.norm(head.joints[1] - body.joints[names.index("head")]) < 1e-5
+    assert np.linalg.norm(head.joints[0] - body.joints[names.index("neck_01")]) < 1e-5

@@ -551,7 +551,8 @@ def main(argv: list[str] | None = None) -> int:
                 stem = n[: -len(b)] + a
         pairs.setdefault(stem, []).append(i)
     modifiers = list(pairs.values())
-    head_point_cols = np.searchsorted(point_ids, head_point_ids)
+    column_of = {int(v): i for i, v in enumerate(point_ids)}  # point_ids is not sorted
+    head_point_cols = np.array([column_of[int(v)] for v in head_point_ids])
     macro_head = samples[:, head_point_cols]  # (N, Ph, 3), metres
     u = np.clip(rng.normal(0.0, 0.35, (len(samples), len(modifiers))), -1, 1)
     local_w = np.zeros((len(samples), len(local_names)))

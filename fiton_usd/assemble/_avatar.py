@@ -35,7 +35,10 @@ class MeshPart:
         joint_indices / joint_weights: ``(V, n)`` skin influences (rows sum to 1),
             or ``(1, n)`` for a part bound rigidly to joints (USD ``constant``).
         material: name of the avatar material the part is bound to.
-        blend_shapes: name → ``(V, 3)`` offsets (expression units; empty for now).
+        blend_shapes: name → ``(V, 3)`` offsets (expression units); only the
+            points that move are written.
+        subsets: name → ``(face ids, material)``: faces bound to another material
+            (the head's faces keep the head's look).
     """
 
     name: str
@@ -47,6 +50,7 @@ class MeshPart:
     joint_weights: np.ndarray
     material: str
     blend_shapes: dict[str, np.ndarray] = field(default_factory=dict)
+    subsets: dict[str, tuple[np.ndarray, str]] = field(default_factory=dict)
 
     @property
     def rigid(self) -> bool:
@@ -83,6 +87,7 @@ class Avatar:
         clips: animation clips by name; ``default_clip`` is the one selected.
         textures: material name → ``(H, W, 3) float32`` sRGB image in [0, 1].
         record: the build record (body model, shape, phenotype, source, settings).
+        expression: blend-shape weights every clip holds (ARKit names → weight).
     """
 
     name: str
@@ -94,6 +99,14 @@ class Avatar:
     default_clip: str
     textures: dict[str, np.ndarray]
     record: dict
+    expression: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def materials(self) -> list[str]:
+        """Every material a part or subset is bound to, sorted."""
+        names = {p.material for p in self.parts}
+        names |= {m for p in self.parts for _, m in p.subsets.values()}
+        return sorted(names)
 
     def part(self, name: str) -> MeshPart:
         for p in self.parts:

@@ -17,7 +17,7 @@ from ..errors import InputError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["arm_pose", "standard_clips", "rotation_between"]
+__all__ = ["arm_pose", "standard_clips", "head_clips", "rotation_between"]
 
 #: Frames of the arms-raise test motion (2 s at 24 fps).
 ARMS_RAISE_FRAMES = 48
@@ -101,3 +101,29 @@ def standard_clips(joint_names: Sequence[str], parents: np.ndarray, rest_joints:
     ])
     clips["arms_raise"] = Clip("arms_raise", times, frames, np.zeros((len(times), 3)))
     return clips
+
+
+def head_clips(joint_names: Sequence[str], rest_joints: np.ndarray) -> dict:
+    """Seam tests for a stitched head: ``head_turn`` (±45° yaw) and ``neck_bend`` (±45° pitch).
+
+    Each runs 48 frames from the rest pose to one side, to the other and back;
+    the motion is split between the neck and head joints as a person moves.
+    """
+    from ._avatar import Clip
+
+    names = list(joint_names)
+    if "head" not in names:
+        return {}
+    neck = names.index("neck_01") if "neck_01" in names else None
+    head = names.index("head")
+    times = np.arange(1, ARMS_RAISE_FRAMES + 1, dtype=np.float64)
+    swing = np.radians(45.0) * np.sin(2 * np.pi * (times - 1) / (ARMS_RAISE_FRAMES - 1))
+    out = {}
+    for clip, axis in (("head_turn", 1), ("neck_bend", 0)):
+        pose = np.zeros((len(times), len(names), 3))
+        share = 0.5 if neck is not None else 1.0
+        pose[:, head, axis] = share * swing
+        if neck is not None:
+            pose[:, neck, axis] = (1 - share) * swing
+        out[clip] = Clip(clip, times, pose, np.zeros((len(times), 3)))
+    return out

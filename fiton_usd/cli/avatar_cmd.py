@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from ..errors import InputError
-from ._args import float_list, phenotype_values, resolve_phenotype, subcommand
+from ._args import float_list, key_values, phenotype_values, resolve_phenotype, subcommand
 
 log = logging.getLogger(__name__)
 
@@ -22,6 +22,17 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--phenotype", type=phenotype_values, metavar="NAME=VALUE,…",
                    help="MakeHuman phenotype (open-body): values in [0, 1], height as 1.82m or 182cm, "
                         "age as 35y; added to --shape")
+    p.add_argument("--head", metavar="MODEL",
+                   help="stitch a separate head onto the body: open-head or a FLAME-layout file "
+                        "(default: the body's own head)")
+    p.add_argument("--head-identity", type=float_list, metavar="V1,V2,…",
+                   help="identity coefficients of the head (σ units)")
+    p.add_argument("--expression", type=key_values, metavar="NAME=VALUE,…",
+                   help="ARKit expression weights the clips hold, e.g. jawOpen=0.3 (needs --head)")
+    p.add_argument("--align", choices=("procrustes", "paper"), default="procrustes",
+                   help="head alignment: closed-form similarity, or the paper's iterative method")
+    p.add_argument("--allow-scale", action="store_true",
+                   help="accept neck loops whose sizes differ by more than 30 %% (the head is scaled)")
     p.add_argument("--name", required=True, help="asset name: the default prim and NAME.usda")
     p.add_argument("--out", help="asset folder (default: avatars/NAME/)")
     p.add_argument("--skin-tone", type=float_list, metavar="R,G,B", default=None,
@@ -32,7 +43,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..assemble import body_avatar
+    from ..assemble import assemble_avatar, body_avatar
     from ..assemble.texture import DEFAULT_SKIN_TONE
     from ..models import BodyModel, load
     from ..usd import write_avatar
@@ -48,8 +59,21 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--texture-size {args.texture_size}: give 16 to 8192 pixels")
     out = Path(args.out) if args.out else Path("avatars") / args.name
     t0 = time.perf_counter()
-    avatar = body_avatar(model, name=args.name, shape=args.shape, phenotype=phenotype,
-                         skin_tone=tone, texture_size=args.texture_size, seed=args.seed)
+    if args.head is None:
+        if args.head_identity is not None or args.expression is not None:
+            raise InputError("--head-identity and --expression need --head (e.g. --head open-head)")
+        avatar = body_avatar(model, name=args.name, shape=args.shape, phenotype=phenotype,
+                             skin_tone=tone, texture_size=args.texture_size, seed=args.seed)
+    else:
+        from ..models import HeadModel
+
+        head = load(args.head)
+        if not isinstance(head, HeadModel):
+            raise InputError(f"--head {args.head!r} is a {head.kind} model; give a head model (open-head, FLAME)")
+        avatar = assemble_avatar(model, head, name=args.name, shape=args.shape, phenotype=phenotype,
+                                 identity=args.head_identity, expression=args.expression, align=args.align,
+                                 allow_scale=args.allow_scale, skin_tone=tone, texture_size=args.texture_size,
+                                 seed=args.seed)
     root = write_avatar(avatar, out)
     skin = avatar.part("Skin")
     height = float(skin.points[:, 1].max() - skin.points[:, 1].min())

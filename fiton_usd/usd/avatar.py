@@ -121,12 +121,34 @@ def _author_mesh(stage: Usd.Stage, path: Sdf.Path, part: MeshPart) -> None:
     binding.CreateJointWeightsPrimvar(part.rigid, k).Set(
         Vt.FloatArray.FromNumpy(part.joint_weights.astype(np.float32).ravel()))
     binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+    # expression units: one BlendShape per unit, over the points it moves
+    names, targets = [], []
+    for shape_name, offsets in part.blend_shapes.items():
+        moving = np.flatnonzero(np.abs(offsets).max(axis=1) > 0)
+        if not len(moving):
+            continue
+        shape = UsdSkel.BlendShape.Define(stage, path.AppendChild(shape_name))
+        shape.CreateOffsetsAttr(Vt.Vec3fArray.FromNumpy(offsets[moving].astype(np.float32)))
+        shape.CreatePointIndicesAttr(Vt.IntArray.FromNumpy(moving.astype(np.int32)))
+        names.append(shape_name)
+        targets.append(shape.GetPath())
+    if names:
+        binding.CreateBlendShapesAttr(Vt.TokenArray(names))
+        binding.CreateBlendShapeTargetsRel().SetTargets(targets)
+    for subset_name, (faces, _material) in part.subsets.items():
+        UsdGeom.Subset.CreateGeomSubset(mesh, subset_name, UsdGeom.Tokens.face,
+                                        Vt.IntArray.FromNumpy(np.asarray(faces, dtype=np.int32)),
+                                        "materialBind", UsdGeom.Tokens.nonOverlapping)
 
 
 def _author_clip(stage: Usd.Stage, path: Sdf.Path, clip, joints: list[str],
-                 local_offsets: np.ndarray, root: np.ndarray) -> None:
+                 local_offsets: np.ndarray, root: np.ndarray, shapes: list[str],
+                 expression: dict[str, float]) -> None:
     anim = UsdSkel.Animation.Define(stage, path)
     anim.CreateJointsAttr(Vt.TokenArray(joints))
+    if shapes:
+        anim.CreateBlendShapesAttr(Vt.TokenArray(shapes))
+        anim.CreateBlendShapeWeightsAttr(Vt.FloatArray([float(expression.get(n, 0.0)) for n in shapes]))
     translations = anim.CreateTranslationsAttr()
     rotations = anim.CreateRotationsAttr()
     scales = anim.CreateScalesAttr()
@@ -173,8 +195,10 @@ def _write_body_layer(path: Path, avatar: Avatar) -> dict:
 
     anims = UsdGeom.Scope.Define(stage, character.GetPath().AppendChild("Animations"))
     root_joint = int(np.flatnonzero(parents < 0)[0])
+    shapes = sorted({n for p in avatar.parts for n, o in p.blend_shapes.items() if np.abs(o).max() > 0})
     for clip in avatar.clips.values():
-        _author_clip(stage, anims.GetPath().AppendChild(clip.name), clip, joints, local, root_joint)
+        _author_clip(stage, anims.GetPath().AppendChild(clip.name), clip, joints, local, root_joint,
+                     shapes, avatar.expression)
 
     body = UsdGeom.Xform.Define(stage, character.GetPath().AppendChild("Body"))
     Usd.ModelAPI(body).SetKind(Kind.Tokens.component)
@@ -207,7 +231,7 @@ def _write_materials_layer(path: Path, avatar: Avatar, texture_files: dict[str, 
     stage = Usd.Stage.CreateNew(str(path))
     body = Sdf.Path(f"/{avatar.name}/Character/Body")
     looks = UsdGeom.Scope.Define(stage, body.AppendChild("Looks"))
-    for material_name in sorted({p.material for p in avatar.parts}):
+    for material_name in avatar.materials:
         mat = UsdShade.Material.Define(stage, looks.GetPath().AppendChild(material_name))
         surface = UsdShade.Shader.Define(stage, mat.GetPath().AppendChild("PreviewSurface"))
         surface.CreateIdAttr("UsdPreviewSurface")
@@ -229,11 +253,19 @@ def _write_materials_layer(path: Path, avatar: Avatar, texture_files: dict[str, 
             rgb = tex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
             surface.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(rgb)
         mat.CreateSurfaceOutput().ConnectToSource(surface.ConnectableAPI(), "surface")
+    def material(name):
+        return UsdShade.Material(stage.GetPrimAtPath(looks.GetPath().AppendChild(name)))
+
     for part in avatar.parts:
         prim = stage.OverridePrim(body.AppendChild(part.name))
-        UsdShade.MaterialBindingAPI.Apply(prim).Bind(
-            UsdShade.Material(stage.GetPrimAtPath(looks.GetPath().AppendChild(part.material))))
-    figures = {"materials": sorted({p.material for p in avatar.parts}),
+        api = UsdShade.MaterialBindingAPI.Apply(prim)
+        api.Bind(material(part.material))
+        if part.subsets:
+            api.SetMaterialBindSubsetsFamilyType(UsdGeom.Tokens.nonOverlapping)
+        for subset_name, (_faces, subset_material) in part.subsets.items():
+            sub = stage.OverridePrim(prim.GetPath().AppendChild(subset_name))
+            UsdShade.MaterialBindingAPI.Apply(sub).Bind(material(subset_material))
+    figures = {"materials": avatar.materials,
                "textures": dict(sorted(texture_files.items()))}
     _set_layer_metadata(stage, "materials", figures)
     stage.GetRootLayer().Save()

@@ -1,8 +1,9 @@
 """Reading posed geometry back from a stage with UsdSkel's own skinning.
 
 ``skinned_points`` gives what usdview would draw at a time code: every mesh
-bound under a ``SkelRoot`` skinned by UsdSkel (``UsdSkelSkinningQuery``), in
-world space; meshes outside a SkelRoot are returned with their own transform.
+bound under a ``SkelRoot`` deformed by its blend shapes and skinned by UsdSkel
+(``UsdSkelBlendShapeQuery``, ``UsdSkelSkinningQuery``), in world space; meshes
+outside a SkelRoot are returned with their own transform.
 """
 
 from __future__ import annotations
@@ -35,6 +36,18 @@ def _apply(m: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points @ m[:3, :3] + m[3, :3]
 
 
+def _apply_blend_shapes(target, anim_query, points, time) -> None:
+    """Deform ``points`` in place by the animation's blend-shape weights (before skinning)."""
+    weights = anim_query.ComputeBlendShapeWeights(time)
+    if not weights:
+        return
+    mesh_weights = target.GetBlendShapeMapper().Remap(weights)
+    query = UsdSkel.BlendShapeQuery(UsdSkel.BindingAPI(target.GetPrim()))
+    sub_weights, blend_indices, sub_indices = query.ComputeSubShapeWeights(mesh_weights)
+    query.ComputeDeformedPoints(sub_weights, blend_indices, sub_indices,
+                                query.ComputeBlendShapePointIndices(), query.ComputeSubShapePointOffsets(), points)
+
+
 def skinned_points(stage: Usd.Stage, time: float | Usd.TimeCode | None = None) -> dict[str, np.ndarray]:
     """World-space points ``(V, 3) float64`` of every mesh at ``time`` (default: the default time).
 
@@ -64,6 +77,8 @@ def skinned_points(stage: Usd.Stage, time: float | Usd.TimeCode | None = None) -
                 points = UsdGeom.Mesh(prim).GetPointsAttr().Get(time)
                 if points is None:
                     raise InputError(f"<{prim.GetPath()}> has no points")
+                if target.HasBlendShapes() and skel_query.GetAnimQuery():
+                    _apply_blend_shapes(target, skel_query.GetAnimQuery(), points, time)
                 if not target.ComputeSkinnedPoints(transforms, points, time):
                     raise InputError(f"<{prim.GetPath()}>: UsdSkel could not skin the mesh; "
                                      "check its joint indices, weights and skeleton binding")
