@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from pxr import Usd, UsdSkel
+from pxr import Usd, UsdGeom, UsdSkel
 
 from fiton_usd.assemble import assemble_avatar
 from fiton_usd.cli.main import main
@@ -50,7 +50,7 @@ def _band_folds(points, tris, band):
 
 
 def test_stitched_neck_has_no_boundary_edges(avatar):
-    skin = avatar.part("Skin")
+    skin = avatar.part("Stitched")
     assert boundary_loops(skin.faces) == []
     assert avatar.record["stitch"]["welded"]
 
@@ -58,7 +58,7 @@ def test_stitched_neck_has_no_boundary_edges(avatar):
 def test_seam_neither_folds_at_rest_nor_at_45_degree_bends_and_turns(avatar, stage_path):
     from fiton_usd.assemble.stitch import vertex_rings
 
-    skin = avatar.part("Skin")
+    skin = avatar.part("Stitched")
     loop = _seam_vertices(avatar)
     ring = np.concatenate(vertex_rings(skin.faces, loop, 3, len(skin.points)))
     folds, pairs = _band_folds(skin.points.astype(np.float64), skin.faces, ring)
@@ -68,14 +68,14 @@ def test_seam_neither_folds_at_rest_nor_at_45_degree_bends_and_turns(avatar, sta
         with Usd.EditContext(stage, stage.GetSessionLayer()):
             stage.GetDefaultPrim().GetVariantSet("clip").SetVariantSelection(clip)
         for t in SWING_TIMES:
-            posed = skinned_points(stage, t)["/Kai/Character/Body/Skin"]
+            posed = skinned_points(stage, t)["/Kai/Character/Body/Stitched"]
             folds, _ = _band_folds(posed, skin.faces, ring)
             assert folds == 0, f"{clip} at {t}: {folds} folded triangle pairs at the seam"
             assert boundary_loops(skin.faces) == []  # topology is not touched by posing
 
 
 def _seam_vertices(avatar):
-    skin = avatar.part("Skin")
+    skin = avatar.part("Stitched")
     head_faces = skin.subsets["head"][0]
     head_v = np.unique(skin.faces[head_faces].ravel())
     body_faces = np.setdiff1d(np.arange(len(skin.faces)), head_faces)
@@ -84,7 +84,7 @@ def _seam_vertices(avatar):
 
 
 def test_expressions_move_only_head_vertices(avatar):
-    skin = avatar.part("Skin")
+    skin = avatar.part("Stitched")
     head_v = np.unique(skin.faces[skin.subsets["head"][0]].ravel())
     moved = set()
     for offsets in skin.blend_shapes.values():
@@ -99,7 +99,7 @@ def test_jaw_and_eye_joints_join_the_skeleton_under_the_head(avatar):
     head = names.index("head")
     for j in ("jaw", "eye_l", "eye_r"):
         assert avatar.parents[names.index(j)] == head
-    eyes = avatar.part("Eyes")
+    eyes = avatar.part("StitchedEyes")
     assert set(eyes.joint_indices.ravel()) == {names.index("eye_l"), names.index("eye_r")}
     # the eyes sit in the head: between the ears, in front of the head joint
     centre = eyes.points.mean(axis=0)
@@ -109,10 +109,10 @@ def test_jaw_and_eye_joints_join_the_skeleton_under_the_head(avatar):
 def test_the_stitched_avatar_validates_and_poses_its_expression(stage_path, avatar):
     stage = Usd.Stage.Open(str(stage_path))
     assert [f for f in validate_stage(stage) if f.severity == "error"] == []
-    skin = UsdSkel.BindingAPI(stage.GetPrimAtPath("/Kai/Character/Body/Skin"))
+    skin = UsdSkel.BindingAPI(stage.GetPrimAtPath("/Kai/Character/Body/Stitched"))
     assert "jawOpen" in skin.GetBlendShapesAttr().Get()
-    posed = skinned_points(stage, 1)["/Kai/Character/Body/Skin"]
-    expected = avatar.part("Skin").points + 0.2 * avatar.part("Skin").blend_shapes["jawOpen"]
+    posed = skinned_points(stage, 1)["/Kai/Character/Body/Stitched"]
+    expected = avatar.part("Stitched").points + 0.2 * avatar.part("Stitched").blend_shapes["jawOpen"]
     assert np.abs(posed - expected).max() < 1e-4  # rest clip: blend shapes only
 
 
@@ -120,7 +120,7 @@ def test_both_alignment_methods_assemble(open_body, open_head):
     for method in ("procrustes", "paper"):
         a = assemble_avatar(open_body, open_head, name="A", align=method, texture_size=16)
         assert a.record["align"]["method"] == method
-        assert boundary_loops(a.part("Skin").faces) == []
+        assert boundary_loops(a.part("Stitched").faces) == []
 
 
 def _head_variant(head: HeadModel, *, scale=1.0, drop_faces=0) -> HeadModel:
@@ -163,3 +163,28 @@ def test_avatar_command_stitches_a_head(tmp_path, capsys):
     assert main(["avatar", "--expression", "jawOpen=1", "--name", "Lu2", "--out", str(tmp_path / "x")]) == 2
     assert "need --head" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_each_head_step_is_a_layer_and_muting_one_shows_the_stage_before_it(stage_path):
+    from fiton_usd.render.render import prepare_stage
+
+    stage = Usd.Stage.Open(str(stage_path))
+    steps = [s for s in stage.GetRootLayer().customLayerData["fiton"]["steps"]]
+    assert steps == ["materials", "rig", "stitch", "align", "cut", "body"]
+    assert stage.GetPrimAtPath("/Kai/Character/Body/Stitched").IsActive()
+    assert not stage.GetPrimAtPath("/Kai/Character/Body/Skin").IsActive()
+    before_stitch = prepare_stage(stage_path, mute=("stitch",))
+    assert before_stitch.GetPrimAtPath("/Kai/Character/Body/Head/Skin").IsActive()
+    assert not before_stitch.GetPrimAtPath("/Kai/Character/Body/Stitched").IsDefined()
+    head = UsdGeom.Xformable(before_stitch.GetPrimAtPath("/Kai/Character/Body/Head"))
+    assert head.GetOrderedXformOps()  # the alignment
+    assert before_stitch.GetPrimAtPath("/Kai/Character/Body/Head").GetCustomDataByKey("fiton:align")["method"] \
+        == "procrustes"
+    before_align = prepare_stage(stage_path, mute=("stitch", "align"))
+    assert not UsdGeom.Xformable(before_align.GetPrimAtPath("/Kai/Character/Body/Head")).GetOrderedXformOps()
+    before_cut = prepare_stage(stage_path, mute=("stitch", "align", "cut"))
+    assert not before_cut.GetPrimAtPath("/Kai/Character/Body/Head").IsDefined()
+    skin = before_cut.GetPrimAtPath("/Kai/Character/Body/Skin")
+    assert len(skin.GetAttribute("faceVertexCounts").Get()) == 13378  # the whole body again
+    assert [f for f in validate_stage(before_stitch) if f.severity == "error"] == []
+

@@ -20,7 +20,7 @@ from . import texture as _texture
 
 log = logging.getLogger(__name__)
 
-__all__ = ["MeshPart", "Clip", "Avatar", "body_avatar"]
+__all__ = ["MeshPart", "Clip", "Avatar", "HeadBuild", "body_avatar"]
 
 
 @dataclass
@@ -75,6 +75,25 @@ class Clip:
 
 
 @dataclass
+class HeadBuild:
+    """The steps of putting a separate head on a body, kept so each can be its own USD layer.
+
+    Attributes:
+        body: the body-only avatar the build started from (its own head, skeleton, clips).
+        kept_faces: ids of the body ``Skin`` faces that survive the neck cut.
+        head_parts: the head model's meshes (skin, eyes) in the head's own frame.
+        transform: ``(4, 4)`` the alignment, column-vector convention.
+        figures: per step (``cut``, ``align``, ``stitch``, ``rig``) the numbers it reports.
+    """
+
+    body: Avatar
+    kept_faces: np.ndarray
+    head_parts: list[MeshPart]
+    transform: np.ndarray
+    figures: dict[str, dict]
+
+
+@dataclass
 class Avatar:
     """What ``usd.write_avatar`` writes (see the module docstring).
 
@@ -88,6 +107,7 @@ class Avatar:
         textures: material name → ``(H, W, 3) float32`` sRGB image in [0, 1].
         record: the build record (body model, shape, phenotype, source, settings).
         expression: blend-shape weights every clip holds (ARKit names → weight).
+        head: how a separate head was put on (None for the body's own head).
     """
 
     name: str
@@ -100,6 +120,7 @@ class Avatar:
     textures: dict[str, np.ndarray]
     record: dict
     expression: dict[str, float] = field(default_factory=dict)
+    head: HeadBuild | None = None
 
     @property
     def materials(self) -> list[str]:

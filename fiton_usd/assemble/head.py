@@ -22,7 +22,7 @@ from . import align as _align
 from . import clips as _clips
 from . import rig as _rig
 from . import texture as _texture
-from ._avatar import Avatar, MeshPart, body_avatar
+from ._avatar import Avatar, HeadBuild, MeshPart, body_avatar
 from .stitch import stitch, vertex_rings
 
 log = logging.getLogger(__name__)
@@ -207,7 +207,7 @@ def assemble_avatar(
     head_faces = np.flatnonzero(st.face_source == 1)
 
     skin = MeshPart(
-        name="Skin", points=st.points.astype(np.float32), faces=st.triangles.astype(np.int32), uv=uv,
+        name="Stitched", points=st.points.astype(np.float32), faces=st.triangles.astype(np.int32), uv=uv,
         face_uv_indices=face_uv.astype(np.int32), joint_indices=idx, joint_weights=w, material="Skin",
         blend_shapes=blend, subsets={"head": (head_faces.astype(np.int32), "Head")},
     )
@@ -226,7 +226,7 @@ def assemble_avatar(
             if np.abs(off).max() > 0:
                 eye_blend[unit] = off
         parts.append(MeshPart(
-            name="Eyes", points=head_eyes.astype(np.float32), faces=head_model.eye_faces, uv=eye_part.uv,
+            name="StitchedEyes", points=head_eyes.astype(np.float32), faces=head_model.eye_faces, uv=eye_part.uv,
             face_uv_indices=eye_part.face_uv_indices, joint_indices=eye_idx,
             joint_weights=np.ones_like(eye_idx, dtype=np.float32), material="Eyes", blend_shapes=eye_blend))
     rest = np.array(rest_joints)
@@ -244,6 +244,30 @@ def assemble_avatar(
                    "seam_vertices": int(len(body_loop)), "band_vertices": int(len(st.band))},
         "seconds": time.perf_counter() - t0,
     })
+    # the steps, for one USD layer each
+    from ..models._topology import faces_on_side_of_loop
+
+    kept = np.flatnonzero(faces_on_side_of_loop(body_model.polygons, body_loop, foot))
+    unskinned = dict(joint_indices=np.zeros((1, 1), dtype=np.int32), joint_weights=np.ones((1, 1), np.float32))
+    head_parts = [MeshPart(name="Skin", points=head_rest.vertices.astype(np.float32), faces=head_model.polygons,
+                           uv=head_model.uv, face_uv_indices=head_model.face_uv_indices, material="Head",
+                           **unskinned)]
+    if head_rest.eye_vertices is not None and head_model.eye_faces is not None:
+        eye_part = base.part("Eyes")
+        head_parts.append(MeshPart(name="Eyes", points=head_rest.eye_vertices.astype(np.float32),
+                                   faces=head_model.eye_faces, uv=eye_part.uv,
+                                   face_uv_indices=eye_part.face_uv_indices, material="Eyes", **unskinned))
+    build = HeadBuild(
+        body=base, kept_faces=kept, head_parts=head_parts, transform=fit.matrix(),
+        figures={
+            "cut": {"body_faces_kept": int(len(kept)), "body_faces_removed": int(len(body_model.polygons) - len(kept)),
+                    "neck_loop_vertices": int(len(body_loop)), "head_loop_vertices": int(len(head_loop))},
+            "align": record["align"],
+            "stitch": record["stitch"],
+            "rig": {"joints": len(joint_names), "added_joints": extra, "blend_shapes": len(blend),
+                    "weight_band_vertices": int(len(weight_band))},
+        },
+    )
     return Avatar(name=name, joint_names=tuple(joint_names), parents=np.array(parents, dtype=np.int32),
                   rest_joints=rest, parts=parts, clips=clips, default_clip="rest", textures=textures,
-                  record=record, expression=expr)
+                  record=record, expression=expr, head=build)

@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
                                  allow_scale=args.allow_scale, skin_tone=tone, texture_size=args.texture_size,
                                  seed=args.seed)
     root = write_avatar(avatar, out)
-    skin = avatar.part("Skin")
+    skin = avatar.parts[0]  # the skin: the body's, or the stitched body and head
     height = float(skin.points[:, 1].max() - skin.points[:, 1].min())
     print(f"wrote {root} ({len(skin.points)} points, {len(avatar.joint_names)} joints, "
           f"clips {', '.join(avatar.clips)}, height {height:.3f} m) in {time.perf_counter() - t0:.2f} s")

@@ -21,6 +21,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--clip", help="animation clip (the asset's 'clip' variant), e.g. arms_raise")
     p.add_argument("--variant", type=variant_selection, action="append", default=[], metavar="SET=VALUE",
                    help="select a variant on the default prim (repeatable)")
+    p.add_argument("--mute", action="append", default=[], metavar="STEP",
+                   help="mute a build layer (e.g. stitch, materials) to see the stage before that step")
     p.add_argument("--turntable", type=int, default=0, metavar="N",
                    help="render an orbit of N frames and a contact sheet (0: one still)")
     p.add_argument("--size", type=image_size, default=(512, 512), metavar="WxH", help="image size in pixels")
@@ -55,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     options = RenderOptions(width=args.size[0], height=args.size[1], spp=args.spp, time=args.time,
                             clip=args.clip, variants=variants, turntable=args.turntable,
                             denoise=args.denoise, exr=args.exr, transparent=args.transparent,
-                            fov_deg=args.fov, focus=args.focus)
+                            fov_deg=args.fov, focus=args.focus, mute=tuple(args.mute))
     result = render_stage(args.stage, args.out, options, progress=_progress)
     for f in result.frames[:3]:
         print(f"wrote {f}")

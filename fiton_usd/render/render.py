@@ -52,6 +52,7 @@ class RenderOptions:
     fov_deg: float = 28.0
     focus: str = "body"  # "body" frames everything, "head" the top of the figure
     variant: str | None = None  # Mitsuba variant; None picks llvm_ad_rgb or scalar_rgb
+    mute: tuple[str, ...] = ()  # build steps (layers) to mute: see the stage before them
 
     def check(self) -> None:
         if not (16 <= self.width <= 8192 and 16 <= self.height <= 8192):
@@ -77,8 +78,11 @@ class RenderResult:
     alpha: list[np.ndarray]
 
 
-def prepare_stage(path: str | Path, *, clip: str | None = None, variants: Mapping[str, str] | None = None):
-    """Open ``path`` and select ``clip`` and ``variants`` in its session layer.
+def prepare_stage(path: str | Path, *, clip: str | None = None, variants: Mapping[str, str] | None = None,
+                  mute: tuple[str, ...] = ()):
+    """Open ``path``, mute the build steps ``mute``, select ``clip`` and ``variants`` (session layer).
+
+    ``mute`` takes step names (``stitch``, ``materials``, …) or layer paths.
 
     Raises:
         InputError: the stage does not open, or a variant set, variant or clip
@@ -89,6 +93,15 @@ def prepare_stage(path: str | Path, *, clip: str | None = None, variants: Mappin
     from ..usd.validate import open_stage
 
     stage = open_stage(path)
+    if mute:
+        layers = {Path(layer.realPath).stem: layer for layer in stage.GetLayerStack(includeSessionLayers=False)}
+        for step in mute:
+            layer = layers.get(step) or next((v for v in layers.values() if v.realPath == str(Path(step).resolve())),
+                                             None)
+            if layer is None or layer == stage.GetRootLayer():
+                raise InputError(f"--mute {step!r}: no such build layer; layers: "
+                                 f"{', '.join(k for k in layers if layers[k] != stage.GetRootLayer())}")
+            stage.MuteLayer(layer.identifier)
     root = stage.GetDefaultPrim()
     if not root:
         raise InputError(f"{path}: the stage has no defaultPrim; set it to the asset's root prim")
@@ -170,7 +183,7 @@ def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions |
 
     options = options or RenderOptions()
     options.check()
-    stage = prepare_stage(path, clip=options.clip, variants=options.variants)
+    stage = prepare_stage(path, clip=options.clip, variants=options.variants, mute=tuple(options.mute))
     if options.time is not None:
         frame_time = float(options.time)
     elif stage.HasAuthoredTimeCodeRange():

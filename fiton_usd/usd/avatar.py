@@ -98,7 +98,14 @@ def _translation(m: np.ndarray) -> Gf.Matrix4d:
     return out
 
 
-def _author_mesh(stage: Usd.Stage, path: Sdf.Path, part: MeshPart) -> None:
+def _author_mesh(stage: Usd.Stage, path: Sdf.Path, part: MeshPart, *, skinned: bool = True) -> None:
+    """A mesh prim for ``part``: geometry, ``st``, material subsets and (if ``skinned``) its skinning."""
+    _author_geometry(stage, path, part)
+    if skinned:
+        _author_skinning(stage, path, part)
+
+
+def _author_geometry(stage: Usd.Stage, path: Sdf.Path, part: MeshPart) -> None:
     mesh = UsdGeom.Mesh.Define(stage, path)
     mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(part.points.astype(np.float32)))
     mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(
@@ -114,31 +121,37 @@ def _author_mesh(stage: Usd.Stage, path: Sdf.Path, part: MeshPart) -> None:
         "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying)
     st.Set(Vt.Vec2fArray.FromNumpy(part.uv.astype(np.float32)))
     st.SetIndices(Vt.IntArray.FromNumpy(part.face_uv_indices.astype(np.int32).ravel()))
-    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+    for subset_name, (faces, _material) in part.subsets.items():
+        UsdGeom.Subset.CreateGeomSubset(mesh, subset_name, UsdGeom.Tokens.face,
+                                        Vt.IntArray.FromNumpy(np.asarray(faces, dtype=np.int32)),
+                                        "materialBind", UsdGeom.Tokens.nonOverlapping)
+    # expression units: one BlendShape per unit, over the points it moves
+    for shape_name in _moving_shapes(part):
+        offsets = part.blend_shapes[shape_name]
+        moving = np.flatnonzero(np.abs(offsets).max(axis=1) > 0)
+        shape = UsdSkel.BlendShape.Define(stage, path.AppendChild(shape_name))
+        shape.CreateOffsetsAttr(Vt.Vec3fArray.FromNumpy(offsets[moving].astype(np.float32)))
+        shape.CreatePointIndicesAttr(Vt.IntArray.FromNumpy(moving.astype(np.int32)))
+
+
+def _author_skinning(stage: Usd.Stage, path: Sdf.Path, part: MeshPart) -> None:
+    """Skin influences, geomBindTransform and blend shapes of ``part`` on the mesh at ``path``."""
+    binding = UsdSkel.BindingAPI.Apply(stage.OverridePrim(path))
     k = part.joint_indices.shape[1]
     binding.CreateJointIndicesPrimvar(part.rigid, k).Set(
         Vt.IntArray.FromNumpy(part.joint_indices.astype(np.int32).ravel()))
     binding.CreateJointWeightsPrimvar(part.rigid, k).Set(
         Vt.FloatArray.FromNumpy(part.joint_weights.astype(np.float32).ravel()))
     binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
-    # expression units: one BlendShape per unit, over the points it moves
-    names, targets = [], []
-    for shape_name, offsets in part.blend_shapes.items():
-        moving = np.flatnonzero(np.abs(offsets).max(axis=1) > 0)
-        if not len(moving):
-            continue
-        shape = UsdSkel.BlendShape.Define(stage, path.AppendChild(shape_name))
-        shape.CreateOffsetsAttr(Vt.Vec3fArray.FromNumpy(offsets[moving].astype(np.float32)))
-        shape.CreatePointIndicesAttr(Vt.IntArray.FromNumpy(moving.astype(np.int32)))
-        names.append(shape_name)
-        targets.append(shape.GetPath())
+    # the expression blend shapes (defined with the geometry) drive this mesh
+    names = [n for n in _moving_shapes(part)]
     if names:
         binding.CreateBlendShapesAttr(Vt.TokenArray(names))
-        binding.CreateBlendShapeTargetsRel().SetTargets(targets)
-    for subset_name, (faces, _material) in part.subsets.items():
-        UsdGeom.Subset.CreateGeomSubset(mesh, subset_name, UsdGeom.Tokens.face,
-                                        Vt.IntArray.FromNumpy(np.asarray(faces, dtype=np.int32)),
-                                        "materialBind", UsdGeom.Tokens.nonOverlapping)
+        binding.CreateBlendShapeTargetsRel().SetTargets([path.AppendChild(n) for n in names])
+
+
+def _moving_shapes(part: MeshPart) -> list[str]:
+    return [n for n, o in part.blend_shapes.items() if np.abs(o).max() > 0]
 
 
 def _author_clip(stage: Usd.Stage, path: Sdf.Path, clip, joints: list[str],
@@ -227,6 +240,15 @@ def _write_body_layer(path: Path, avatar: Avatar) -> dict:
     return figures
 
 
+def _material_bindings(avatar: Avatar) -> list[tuple[str, MeshPart]]:
+    """Every mesh that gets a look, as (path below Body, part): a head build's earlier steps too."""
+    bound = [(p.name, p) for p in avatar.parts]
+    if avatar.head is not None:
+        bound += [(p.name, p) for p in avatar.head.body.parts]
+        bound += [(f"Head/{p.name}", p) for p in avatar.head.head_parts]
+    return bound
+
+
 def _write_materials_layer(path: Path, avatar: Avatar, texture_files: dict[str, str]) -> dict:
     stage = Usd.Stage.CreateNew(str(path))
     body = Sdf.Path(f"/{avatar.name}/Character/Body")
@@ -256,8 +278,8 @@ def _write_materials_layer(path: Path, avatar: Avatar, texture_files: dict[str, 
     def material(name):
         return UsdShade.Material(stage.GetPrimAtPath(looks.GetPath().AppendChild(name)))
 
-    for part in avatar.parts:
-        prim = stage.OverridePrim(body.AppendChild(part.name))
+    for rel_path, part in _material_bindings(avatar):
+        prim = stage.OverridePrim(body.AppendPath(rel_path))
         api = UsdShade.MaterialBindingAPI.Apply(prim)
         api.Bind(material(part.material))
         if part.subsets:
@@ -287,13 +309,19 @@ def write_avatar(avatar: Avatar, out_dir: str | Path) -> Path:
             rel = f"./textures/{material.lower()}.png"
             write_image(tmp / rel, image)
             texture_files[material] = rel
-        steps = {
-            "materials": _write_materials_layer(tmp / "materials.usda", avatar, texture_files),
-            "body": _write_body_layer(tmp / "body.usda", avatar),
-        }
+        steps = {"materials": _write_materials_layer(tmp / "materials.usda", avatar, texture_files)}
+        if avatar.head is not None:
+            from .head_steps import HEAD_STEPS, write_head_steps
+
+            _write_body_layer(tmp / "body.usda", avatar.head.body)
+            head_figures = write_head_steps(tmp, avatar)
+            steps.update({step: head_figures[step] for step in HEAD_STEPS})
+            steps["body"] = {}
+        else:
+            steps["body"] = _write_body_layer(tmp / "body.usda", avatar)
         stage = Usd.Stage.CreateNew(str(tmp / f"{avatar.name}.usda"))
         root_layer = stage.GetRootLayer()
-        root_layer.subLayerPaths = ["./materials.usda", "./body.usda"]  # strongest first
+        root_layer.subLayerPaths = [f"./{step}.usda" for step in steps]  # strongest first
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(stage, 1.0)
         stage.SetTimeCodesPerSecond(TIME_CODES_PER_SECOND)
@@ -308,6 +336,8 @@ def write_avatar(avatar: Avatar, out_dir: str | Path) -> Path:
         over.GetAttribute("fiton:avatar:source").Set(str(rec.get("source", "")))
         over.GetAttribute("fiton:avatar:buildSettings").Set(json.dumps(rec.get("settings", {}), sort_keys=True))
         over.GetAttribute("fiton:avatar:toolVersion").Set(__version__)
+        if rec.get("headModel"):
+            over.GetAttribute("fiton:avatar:headModel").Set(str(rec["headModel"]))
         root_layer.Save()
     log.info("wrote avatar %s to %s", avatar.name, out_dir)
     return out_dir / f"{avatar.name}.usda"

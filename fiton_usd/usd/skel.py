@@ -72,8 +72,8 @@ def skinned_points(stage: Usd.Stage, time: float | Usd.TimeCode | None = None) -
             skel_world = _world(binding.GetSkeleton().GetPrim(), time)
             for target in binding.GetSkinningTargets():
                 prim = target.GetPrim()
-                if not prim.IsA(UsdGeom.Mesh):
-                    continue
+                if not prim.IsA(UsdGeom.Mesh) or not target.HasJointInfluences():
+                    continue  # unskinned meshes under the SkelRoot are drawn with their own transform
                 points = UsdGeom.Mesh(prim).GetPointsAttr().Get(time)
                 if points is None:
                     raise InputError(f"<{prim.GetPath()}> has no points")

@@ -1,0 +1,146 @@
+"""The head steps of an avatar asset, one layer each: cut, align, stitch, rig.
+
+Over the body layer (the body with its own head), in build order:
+
+- ``cut.usda``: the body's ``Skin`` keeps only the faces below its neck loop;
+  its own eyes are deactivated; ``Head`` (an Xform holding the head model's
+  ``Skin`` and ``Eyes``, as the model gives them) appears.
+- ``align.usda``: an ``xformOp:transform`` on ``Head`` places it on the neck;
+  the method's figures ride along as the prim's ``customData``.
+- ``stitch.usda``: the merged ``Stitched`` mesh and the placed ``StitchedEyes``;
+  the separate body skin and head are deactivated.
+- ``rig.usda``: the skeleton gains the head's jaw and eye joints, the stitched
+  meshes their skin weights and expression blend shapes, every clip the
+  expression weights, and the seam-test clips ``head_turn`` and ``neck_bend``.
+
+Muting a layer shows the stage before that step.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+
+from ..assemble import Avatar
+from .avatar import (
+    _author_clip,
+    _author_geometry,
+    _author_skinning,
+    _set_layer_metadata,
+    _translation,
+    joint_paths,
+)
+
+log = logging.getLogger(__name__)
+
+__all__ = ["write_head_steps", "HEAD_STEPS"]
+
+#: The layers, strongest first, as the root layer sublayers them (above body.usda).
+HEAD_STEPS = ("rig", "stitch", "align", "cut")
+
+
+def _paths(avatar: Avatar):
+    character = Sdf.Path(f"/{avatar.name}/Character")
+    body = character.AppendChild("Body")
+    return character, body, body.AppendChild("Head")
+
+
+def _cut(path: Path, avatar: Avatar) -> dict:
+    build = avatar.head
+    stage = Usd.Stage.CreateNew(str(path))
+    _, body, head = _paths(avatar)
+    skin = build.body.part("Skin")
+    kept = build.kept_faces
+    mesh = UsdGeom.Mesh(stage.OverridePrim(body.AppendChild("Skin")))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(kept), skin.faces.shape[1], np.int32)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(skin.faces[kept].astype(np.int32).ravel()))
+    st = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
+                                                 UsdGeom.Tokens.faceVarying)
+    st.SetIndices(Vt.IntArray.FromNumpy(skin.face_uv_indices[kept].astype(np.int32).ravel()))
+    stage.OverridePrim(body.AppendChild("Eyes")).SetActive(False)
+    UsdGeom.Xform.Define(stage, head)
+    for part in build.head_parts:
+        _author_geometry(stage, head.AppendChild(part.name), part)
+    figures = build.figures["cut"]
+    _set_layer_metadata(stage, "cut", figures)
+    stage.GetRootLayer().Save()
+    return figures
+
+
+def _align(path: Path, avatar: Avatar) -> dict:
+    build = avatar.head
+    stage = Usd.Stage.CreateNew(str(path))
+    _, _, head = _paths(avatar)
+    xform = UsdGeom.Xform(stage.OverridePrim(head))
+    # USD matrices act on row vectors: the transpose of the column-vector matrix
+    xform.AddTransformOp().Set(Gf.Matrix4d(build.transform.T.tolist()))
+    figures = {k: v for k, v in build.figures["align"].items() if isinstance(v, int | float | bool | str)}
+    xform.GetPrim().SetCustomDataByKey("fiton:align", figures)
+    _set_layer_metadata(stage, "align", figures)
+    stage.GetRootLayer().Save()
+    return figures
+
+
+def _stitch(path: Path, avatar: Avatar) -> dict:
+    stage = Usd.Stage.CreateNew(str(path))
+    _, body, head = _paths(avatar)
+    for part in avatar.parts:
+        _author_geometry(stage, body.AppendChild(part.name), part)
+    stage.OverridePrim(body.AppendChild("Skin")).SetActive(False)
+    stage.OverridePrim(head).SetActive(False)
+    figures = avatar.head.figures["stitch"]
+    _set_layer_metadata(stage, "stitch", figures)
+    stage.GetRootLayer().Save()
+    return figures
+
+
+def _rig(path: Path, avatar: Avatar) -> dict:
+    build = avatar.head
+    stage = Usd.Stage.CreateNew(str(path))
+    character, body, _ = _paths(avatar)
+    joints = joint_paths(avatar.joint_names, avatar.parents)
+    rest = np.asarray(avatar.rest_joints, dtype=np.float64)
+    parents = np.asarray(avatar.parents)
+    local = rest - np.where(parents[:, None] >= 0, rest[np.maximum(parents, 0)], 0.0)
+    skel = UsdSkel.Skeleton(stage.OverridePrim(character.AppendChild("Skeleton")))
+    skel.CreateJointsAttr(Vt.TokenArray(joints))
+    skel.CreateBindTransformsAttr(Vt.Matrix4dArray([_translation(p) for p in rest]))
+    skel.CreateRestTransformsAttr(Vt.Matrix4dArray([_translation(p) for p in local]))
+    for part in avatar.parts:
+        _author_skinning(stage, body.AppendChild(part.name), part)
+    shapes = sorted({n for p in avatar.parts for n, o in p.blend_shapes.items() if np.abs(o).max() > 0})
+    anims = character.AppendChild("Animations")
+    root_joint = int(np.flatnonzero(parents < 0)[0])
+    old = set(build.body.clips)
+    for clip in avatar.clips.values():
+        if clip.name in old:  # the body's clips keep their poses and gain the expression
+            anim = UsdSkel.Animation(stage.OverridePrim(anims.AppendChild(clip.name)))
+            anim.CreateBlendShapesAttr(Vt.TokenArray(shapes))
+            anim.CreateBlendShapeWeightsAttr(Vt.FloatArray([float(avatar.expression.get(n, 0.0)) for n in shapes]))
+        else:
+            _author_clip(stage, anims.AppendChild(clip.name), clip, joints, local, root_joint, shapes,
+                         avatar.expression)
+    root = stage.OverridePrim(f"/{avatar.name}")
+    clip_set = root.GetVariantSets().AddVariantSet("clip")
+    for name in avatar.clips:
+        if name in old:
+            continue
+        clip_set.AddVariant(name)
+        clip_set.SetVariantSelection(name)
+        with clip_set.GetVariantEditContext():
+            UsdSkel.BindingAPI(stage.OverridePrim(character.AppendChild("Skeleton"))).CreateAnimationSourceRel() \
+                .SetTargets([anims.AppendChild(name)])
+    clip_set.ClearVariantSelection()
+    figures = build.figures["rig"]
+    _set_layer_metadata(stage, "rig", figures)
+    stage.GetRootLayer().Save()
+    return figures
+
+
+def write_head_steps(folder: Path, avatar: Avatar) -> dict[str, dict]:
+    """Write ``cut``, ``align``, ``stitch`` and ``rig`` layers into ``folder``; their figures by step."""
+    writers = {"cut": _cut, "align": _align, "stitch": _stitch, "rig": _rig}
+    return {step: writers[step](folder / f"{step}.usda", avatar) for step in reversed(HEAD_STEPS)}
