@@ -29,6 +29,7 @@ test: setup
 bench: setup
 	$(BIN)/python tools/bench_models.py
 	$(BIN)/python tools/bench_render.py
+	$(BIN)/python tools/bench_head.py
 
 eval: setup
 	$(BIN)/python tools/eval_models.py

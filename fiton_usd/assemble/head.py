@@ -81,6 +81,7 @@ def assemble_avatar(
     skin_tone: tuple[float, float, float] = _texture.DEFAULT_SKIN_TONE,
     texture_size: int = 1024,
     seed: int = 0,
+    head_texture: np.ndarray | None = None,
 ) -> Avatar:
     """An avatar whose head is ``head_model`` (with ``identity``) on ``body_model``.
 
@@ -90,6 +91,10 @@ def assemble_avatar(
         expression: ARKit unit weights the clips hold, e.g. ``{"jawOpen": 0.3}``.
         align: ``"procrustes"`` (default) or ``"paper"``.
         allow_scale: accept neck loops whose sizes differ by more than 30 %.
+        head_texture: ``(H, W, 3)`` sRGB texture of the head in its UVs (a face
+            texture from a photo). The body's skin tone becomes its dominant skin
+            colour (CIELAB clustering), so the two meet without a visible seam;
+            without it, the head shares the body's texture.
 
     Raises:
         InputError: bad names or values, a head without exactly one boundary
@@ -99,6 +104,14 @@ def assemble_avatar(
     if align not in ALIGN_METHODS:
         raise InputError(f"--align {align!r}: valid: {', '.join(ALIGN_METHODS)}")
     t0 = time.perf_counter()
+    if head_texture is not None:
+        from .colour import dominant_skin_colour
+
+        head_texture = np.asarray(head_texture, dtype=np.float32)
+        if head_texture.ndim != 3 or head_texture.shape[2] < 3:
+            raise InputError(f"head texture must be an (H, W, 3) image, got shape {head_texture.shape}")
+        head_texture = head_texture[..., :3]
+        skin_tone = tuple(float(c) for c in dominant_skin_colour(head_texture.reshape(-1, 3)))
     base = body_avatar(body_model, name=name, shape=shape, phenotype=phenotype, skin_tone=skin_tone,
                        texture_size=texture_size, seed=seed)
     if body_model.neck_loop is None:
@@ -213,7 +226,8 @@ def assemble_avatar(
     )
     parts = [skin]
     textures = dict(base.textures)
-    textures["Head"] = textures["Skin"]  # the open head shares the body's atlas and tone
+    # the head keeps its own texture; without one it shares the body's atlas and tone
+    textures["Head"] = textures["Skin"] if head_texture is None else head_texture
     if head_eyes is not None and {"eye_l", "eye_r"} <= set(joint_names):
         half = len(head_eyes) // 2
         eye_idx = np.array([[joint_names.index("eye_l")]] * half + [[joint_names.index("eye_r")]] * half,
@@ -243,6 +257,7 @@ def assemble_avatar(
         "stitch": {"welded": st.welded, "bridge_triangles": int(len(st.bridge_faces)),
                    "seam_vertices": int(len(body_loop)), "band_vertices": int(len(st.band))},
         "seconds": time.perf_counter() - t0,
+        "texture": {"skinTone": list(skin_tone), "headTexture": head_texture is not None},
     })
     # the steps, for one USD layer each
     from ..models._topology import faces_on_side_of_loop
