@@ -188,3 +188,17 @@ def test_each_head_step_is_a_layer_and_muting_one_shows_the_stage_before_it(stag
     assert len(skin.GetAttribute("faceVertexCounts").Get()) == 13378  # the whole body again
     assert [f for f in validate_stage(before_stitch) if f.severity == "error"] == []
 
+
+
+def test_every_used_uv_texel_is_covered(avatar):
+    for part in avatar.parts:
+        uv = part.uv[np.unique(part.face_uv_indices)]
+        assert uv.min() >= 0.0 and uv.max() <= 1.0, part.name
+        materials = {part.material} | {m for _, m in part.subsets.values()}
+        for material in materials:
+            tex = avatar.textures[material]
+            h, w = tex.shape[:2]
+            px = np.clip((uv[:, 0] * w).astype(int), 0, w - 1)
+            py = np.clip(((1 - uv[:, 1]) * h).astype(int), 0, h - 1)
+            texels = tex[py, px]
+            assert texels.min() > 0.01, f"{part.name}/{material}: untextured texels"
