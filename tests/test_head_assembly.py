@@ -123,15 +123,15 @@ def test_both_alignment_methods_assemble(open_body, open_head):
         assert boundary_loops(a.part("Stitched").faces) == []
 
 
-def _head_variant(head: HeadModel, *, scale=1.0, drop_faces=0) -> HeadModel:
+def _head_variant(head: HeadModel, *, scale=1.0, faces=None) -> HeadModel:
     import copy
 
     data = copy.copy(head.data)
     data.template = head.data.template * scale
     data.shapedirs = head.data.shapedirs * scale
     data.expression_dirs = head.data.expression_dirs * scale
-    if drop_faces:
-        data.faces = head.data.faces[drop_faces:]
+    if faces is not None:
+        data.faces = np.asarray(faces)
     data.name = f"{head.name}-x{scale}"
     return HeadModel(data)
 
@@ -150,9 +150,10 @@ def test_a_head_in_other_units_is_refused(open_body, open_head):
         assemble_avatar(open_body, _head_variant(open_head, scale=1000.0), name="C", texture_size=16)
 
 
-def test_a_head_with_a_hole_is_refused(open_body, open_head):
-    with pytest.raises(InputError, match="has 2 boundary loops"):
-        assemble_avatar(open_body, _head_variant(open_head, drop_faces=1), name="D", texture_size=16)
+def test_a_head_with_no_boundary_loop_is_refused(open_body, open_head):
+    closed = [[0, 1, 2], [0, 3, 1], [1, 3, 2], [2, 3, 0]]  # a tetrahedron: no way in at the neck
+    with pytest.raises(InputError, match="has no boundary loop"):
+        assemble_avatar(open_body, _head_variant(open_head, faces=closed), name="D", texture_size=16)
 
 
 def test_avatar_command_stitches_a_head(tmp_path, capsys):

@@ -84,6 +84,8 @@ class HeadBuild:
         head_parts: the head model's meshes (skin, eyes) in the head's own frame.
         transform: ``(4, 4)`` the alignment, column-vector convention.
         figures: per step (``cut``, ``align``, ``stitch``, ``rig``) the numbers it reports.
+        cut_part: for bodies cut by a plane (no stored neck loop): the cut
+            body, whose new vertices replace the body's geometry in the cut layer.
     """
 
     body: Avatar
@@ -91,6 +93,7 @@ class HeadBuild:
     head_parts: list[MeshPart]
     transform: np.ndarray
     figures: dict[str, dict]
+    cut_part: MeshPart | None = None  # a plane-cut body's new geometry (else the cut keeps faces)
 
 
 @dataclass

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -67,6 +68,57 @@ def _corner_uv_of_vertices(faces: np.ndarray, face_uv: np.ndarray, vertices: np.
     return np.array([first[int(v)] for v in vertices])
 
 
+@dataclass
+class _BodyMesh:
+    """The body as the head step sees it: rest points, faces, UVs, weights and its neck loop.
+
+    ``cut_part`` is set when the body stores no neck loop and was cut by a plane
+    (new vertices on the cut): the cut layer then replaces the body's geometry.
+    """
+
+    points: np.ndarray
+    faces: np.ndarray
+    uv: np.ndarray
+    face_uv: np.ndarray
+    weights: np.ndarray
+    loop: np.ndarray
+    cut_part: MeshPart | None = None
+
+
+def _uv_or_placeholder(uv, face_uv, faces):
+    """The model's UVs, or one texel for every corner when it has none (SMPL/FLAME pickles)."""
+    if uv is None or face_uv is None:
+        return np.array([[0.5, 0.5]], dtype=np.float32), np.zeros_like(faces)
+    return uv, face_uv
+
+
+def _body_mesh(model: BodyModel, rest) -> _BodyMesh:
+    uv, face_uv = _uv_or_placeholder(model.uv, model.face_uv_indices, model.polygons)
+    if model.neck_loop is not None:
+        loop = _align.order_loop(model.neck_loop, model.template.astype(np.float64))
+        return _BodyMesh(rest.vertices, model.polygons, uv, face_uv, model.skin_weights.astype(np.float64), loop)
+    from .neck import interpolate_at_cut, plane_cut
+
+    names = list(model.joint_names)
+    neck_name = next((n for n in ("neck", "neck_01", "neck01") if n in names), None)
+    if neck_name is None or "head" not in names:
+        raise InputError(f"body model {model.name!r} stores no neck loop and has no neck and head joints to "
+                         f"cut between; joints: {', '.join(names[:8])}, …")
+    neck, head = rest.joints[names.index(neck_name)], rest.joints[names.index("head")]
+    tris = model.faces
+    foot = int(np.argmin(rest.vertices[:, 1]))
+    cut = plane_cut(rest.vertices, tris, 0.5 * (neck + head), head - neck, foot)
+    weights = interpolate_at_cut(model.skin_weights.astype(np.float64), cut)
+    loop = _align.order_loop(cut.loop, cut.points)
+    tri_uv = np.zeros_like(cut.triangles)
+    idx, w = _rig.compact_influences(weights)
+    part = MeshPart(name="Skin", points=cut.points.astype(np.float32), faces=cut.triangles.astype(np.int32),
+                    uv=np.array([[0.5, 0.5]], dtype=np.float32), face_uv_indices=tri_uv.astype(np.int32),
+                    joint_indices=idx, joint_weights=w, material="Skin")
+    return _BodyMesh(cut.points, cut.triangles, np.array([[0.5, 0.5]], dtype=np.float32), tri_uv, weights,
+                     loop, part)
+
+
 def assemble_avatar(
     body_model: BodyModel,
     head_model: HeadModel,
@@ -114,15 +166,13 @@ def assemble_avatar(
         skin_tone = tuple(float(c) for c in dominant_skin_colour(head_texture.reshape(-1, 3)))
     base = body_avatar(body_model, name=name, shape=shape, phenotype=phenotype, skin_tone=skin_tone,
                        texture_size=texture_size, seed=seed)
-    if body_model.neck_loop is None:
-        raise InputError(f"body model {body_model.name!r} has no neck loop to cut at; the open body has one")
     loops = boundary_loops(head_model.polygons)
-    if len(loops) != 1:
-        raise InputError(f"head model {head_model.name!r} has {len(loops)} boundary loops; a head must "
-                         "have exactly one, at the neck")
+    if not loops:
+        raise InputError(f"head model {head_model.name!r} has no boundary loop; a head must be open at the neck")
     beta = np.asarray(base.record["shape"])
     body_rest = body_model.forward(shape=beta, dtype=np.float64)
-    body_pts = body_rest.vertices
+    body = _body_mesh(body_model, body_rest)
+    body_pts = body.points
     ident = np.zeros(head_model.num_identity)
     if identity is not None:
         identity = np.asarray(identity, dtype=np.float64).ravel()
@@ -136,14 +186,19 @@ def assemble_avatar(
         raise InputError(f"--expression: unknown unit(s) {unknown}; valid: {', '.join(head_model.expression_names)}")
     head_rest = head_model.forward(shape=ident, dtype=np.float64)
     head_template = head_model.template.astype(np.float64)
-    head_loop = _align.order_loop(loops[0], head_template)
-    body_loop = _align.order_loop(body_model.neck_loop, body_model.template.astype(np.float64))
+    # the neck loop is the lowest boundary (FLAME-like heads may also be open at the eyes)
+    neck = min(loops, key=lambda lp: head_template[lp, 1].mean())
+    head_loop = _align.order_loop(neck, head_template)
+    body_loop = body.loop
     _check_loops(body_model, head_model, body_pts[body_loop], head_rest.vertices[head_loop], allow_scale)
 
     # 1. align
     if align == "procrustes":
         fit = _align.align_procrustes(head_rest.vertices[head_loop], body_pts[body_loop])
     else:
+        if head_model.mirror is None:
+            raise InputError(f"--align paper needs the head's mirror map; {head_model.name!r} has none: "
+                             "use --align procrustes")
         target = _align.paper_target(head_template, head_model.mirror, head_loop)
         fit = _align.align_paper(head_rest.vertices, body_pts[body_loop], target)
     head_pts = fit.apply(head_rest.vertices)
@@ -152,7 +207,7 @@ def assemble_avatar(
 
     # 2. cut and stitch
     foot = int(np.argmin(body_pts[:, 1]))
-    st = stitch(body_pts, body_model.polygons, body_loop, foot, head_pts, head_model.polygons, head_loop)
+    st = stitch(body_pts, body.faces, body_loop, foot, head_pts, head_model.polygons, head_loop)
 
     # 3. rig: body weights where the body is, transferred ones on the head, jaw and eyes added
     joint_names = list(body_model.joint_names)
@@ -165,8 +220,8 @@ def assemble_avatar(
         parents.append(head_joint)
         rest_joints.append(head_joints[list(head_model.joint_names).index(j)])
     nj = len(joint_names)
-    body_w = np.zeros((body_model.num_vertices, nj))
-    body_w[:, : body_model.num_joints] = body_model.skin_weights
+    body_w = np.zeros((len(body_pts), nj))
+    body_w[:, : body_model.num_joints] = body.weights
     weights = np.zeros((len(st.points), nj))
     from_body = st.body_vertex >= 0
     weights[from_body] = body_w[st.body_vertex[from_body]]
@@ -196,20 +251,19 @@ def assemble_avatar(
         blend[unit] = offsets
 
     # 5. UVs: body faces keep the body's, head faces the head's, the bridge the body's
-    body_tri_uv = quads_to_triangles(body_model.face_uv_indices) if body_model.face_uv_indices.shape[1] == 4 \
-        else body_model.face_uv_indices
-    head_tri_uv = quads_to_triangles(head_model.face_uv_indices) if head_model.face_uv_indices.shape[1] == 4 \
-        else head_model.face_uv_indices
-    body_tris_all = quads_to_triangles(body_model.polygons)
+    body_tri_uv = quads_to_triangles(body.face_uv) if body.face_uv.shape[1] == 4 else body.face_uv
+    head_uv, head_face_uv = _uv_or_placeholder(head_model.uv, head_model.face_uv_indices, head_model.polygons)
+    head_tri_uv = quads_to_triangles(head_face_uv) if head_face_uv.shape[1] == 4 else head_face_uv
+    body_tris_all = quads_to_triangles(body.faces) if body.faces.shape[1] == 4 else body.faces
     head_tris_all = quads_to_triangles(head_model.polygons)
     from .stitch import cut_below
 
     keep = cut_below(body_tris_all, body_loop, foot)
     nbt = int((st.face_source == 0).sum())
-    uv = np.vstack([body_model.uv, head_model.uv]).astype(np.float32)
+    uv = np.vstack([body.uv, head_uv]).astype(np.float32)
     face_uv = np.zeros_like(st.triangles)
     face_uv[:nbt] = body_tri_uv[keep]
-    face_uv[nbt: nbt + len(head_tris_all)] = head_tri_uv + len(body_model.uv)
+    face_uv[nbt: nbt + len(head_tris_all)] = head_tri_uv + len(body.uv)
     if len(st.bridge_faces):
         loop_uv = _corner_uv_of_vertices(body_tris_all, body_tri_uv, body_loop)
         body_loop_new = np.array([np.flatnonzero(st.body_vertex == v)[0] for v in body_loop])
@@ -262,20 +316,20 @@ def assemble_avatar(
     # the steps, for one USD layer each
     from ..models._topology import faces_on_side_of_loop
 
-    kept = np.flatnonzero(faces_on_side_of_loop(body_model.polygons, body_loop, foot))
+    kept = np.flatnonzero(faces_on_side_of_loop(body.faces, body_loop, foot))
     unskinned = dict(joint_indices=np.zeros((1, 1), dtype=np.int32), joint_weights=np.ones((1, 1), np.float32))
     head_parts = [MeshPart(name="Skin", points=head_rest.vertices.astype(np.float32), faces=head_model.polygons,
-                           uv=head_model.uv, face_uv_indices=head_model.face_uv_indices, material="Head",
-                           **unskinned)]
+                           uv=head_uv, face_uv_indices=head_face_uv, material="Head", **unskinned)]
     if head_rest.eye_vertices is not None and head_model.eye_faces is not None:
         eye_part = base.part("Eyes")
         head_parts.append(MeshPart(name="Eyes", points=head_rest.eye_vertices.astype(np.float32),
                                    faces=head_model.eye_faces, uv=eye_part.uv,
                                    face_uv_indices=eye_part.face_uv_indices, material="Eyes", **unskinned))
     build = HeadBuild(
-        body=base, kept_faces=kept, head_parts=head_parts, transform=fit.matrix(),
+        body=base, kept_faces=kept, head_parts=head_parts, transform=fit.matrix(), cut_part=body.cut_part,
         figures={
-            "cut": {"body_faces_kept": int(len(kept)), "body_faces_removed": int(len(body_model.polygons) - len(kept)),
+            "cut": {"method": "plane" if body.cut_part is not None else "edge loop",
+                    "body_faces_kept": int(len(kept)), "body_faces_removed": int(len(body.faces) - len(kept)),
                     "neck_loop_vertices": int(len(body_loop)), "head_loop_vertices": int(len(head_loop))},
             "align": record["align"],
             "stitch": record["stitch"],

@@ -55,7 +55,10 @@ def cut_below(faces: np.ndarray, loop: np.ndarray, seed_vertex: int) -> np.ndarr
     """``(F,) bool``: the faces on ``seed_vertex``'s side of the closed vertex ``loop``."""
     mask = faces_on_side_of_loop(faces, loop, seed_vertex)
     if mask.all():
-        raise InputError("the neck loop does not separate the mesh (it is not a closed cut)")
+        # fine if the loop is already the mesh's boundary (a body cut by a plane)
+        loop_set = set(np.asarray(loop).tolist())
+        if not any(set(b.tolist()) == loop_set for b in boundary_loops(faces)):
+            raise InputError("the neck loop does not separate the mesh (it is not a closed cut)")
     return mask
 
 
@@ -146,8 +149,8 @@ def stitch(body_points: np.ndarray, body_faces: np.ndarray, body_loop: np.ndarra
             is not it.
     """
     loops = boundary_loops(head_faces)
-    if len(loops) != 1 or set(loops[0].tolist()) != set(np.asarray(head_loop).tolist()):
-        raise InputError(f"the head must have exactly one boundary loop, its neck loop; it has {len(loops)}")
+    if not any(set(lp.tolist()) == set(np.asarray(head_loop).tolist()) for lp in loops):
+        raise InputError(f"head_loop is none of the head's {len(loops)} boundary loops")
     body_tris = quads_to_triangles(body_faces) if body_faces.shape[1] == 4 else body_faces
     head_tris = quads_to_triangles(head_faces) if head_faces.shape[1] == 4 else head_faces
     keep = cut_below(body_tris, body_loop, body_seed)

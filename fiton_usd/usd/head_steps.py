@@ -52,6 +52,16 @@ def _cut(path: Path, avatar: Avatar) -> dict:
     build = avatar.head
     stage = Usd.Stage.CreateNew(str(path))
     _, body, head = _paths(avatar)
+    if build.cut_part is not None:  # a plane cut made new vertices: the cut body replaces the skin
+        _author_geometry(stage, body.AppendChild("Skin"), build.cut_part)
+        _author_skinning(stage, body.AppendChild("Skin"), build.cut_part)
+        UsdGeom.Xform.Define(stage, head)
+        for part in build.head_parts:
+            _author_geometry(stage, head.AppendChild(part.name), part)
+        figures = build.figures["cut"]
+        _set_layer_metadata(stage, "cut", figures)
+        stage.GetRootLayer().Save()
+        return figures
     skin = build.body.part("Skin")
     kept = build.kept_faces
     mesh = UsdGeom.Mesh(stage.OverridePrim(body.AppendChild("Skin")))
