@@ -122,3 +122,75 @@ def smplx_file(tmp_path):
     path = tmp_path / "SMPLX_NEUTRAL.npz"
     np.savez(path, **payload)
     return path, payload
+
+
+# ---------------------------------------------------------------- official layouts made from the open models
+_SMPL_FROM_OPEN = (
+    "pelvis", "thigh_l", "thigh_r", "spine_01", "calf_l", "calf_r", "spine_02", "foot_l", "foot_r",
+    "spine_03", "ball_l", "ball_r", "neck_01", "clavicle_l", "clavicle_r", "head", "upperarm_l",
+    "upperarm_r", "lowerarm_l", "lowerarm_r", "hand_l", "hand_r", "middle_01_l", "middle_01_r",
+)
+_FLAME_FROM_OPEN = ("neck", "head", "jaw", "eye_l", "eye_r")  # global, neck, jaw, left_eye, right_eye
+
+
+def _surface_regressor(points, joints, k=30):
+    """A joint regressor over mesh vertices only: each joint the mean of its k nearest vertices."""
+    from scipy.spatial import cKDTree
+
+    _, idx = cKDTree(points).query(joints, k=k)
+    reg = np.zeros((len(joints), len(points)))
+    for j, rows in enumerate(idx):
+        reg[j, rows] = 1.0 / k
+    return reg
+
+
+def _fold_weights(weights, names, parents, kept):
+    """Each joint's weights go to its nearest ancestor-or-self among ``kept``."""
+    out = np.zeros((weights.shape[0], len(kept)))
+    for j, name in enumerate(names):
+        a = j
+        while names[a] not in kept and parents[a] >= 0:
+            a = parents[a]
+        out[:, kept.index(names[a]) if names[a] in kept else 0] += weights[:, j]
+    return out
+
+
+@pytest.fixture(scope="session")
+def smpl_layout_body(open_body, tmp_path_factory):
+    """The open body written as an SMPL-layout .npz (24 joints, no UVs, no neck loop)."""
+    names = list(open_body.joint_names)
+    verts = open_body.template.astype(np.float64)
+    joints = open_body.joint_template[[names.index(n) for n in _SMPL_FROM_OPEN]]
+    payload = {
+        "v_template": verts,
+        "shapedirs": open_body.data.shapedirs[: open_body.num_vertices, :, :10].astype(np.float64),
+        "posedirs": np.zeros((len(verts), 3, 207)),
+        "J_regressor": _surface_regressor(verts, joints),
+        "weights": _fold_weights(open_body.skin_weights, names, open_body.parents, list(_SMPL_FROM_OPEN)),
+        "kintree_table": np.array([[4294967295] + SMPL_PARENTS[1:], list(range(24))], dtype=np.int64),
+        "f": open_body.faces.astype(np.uint32),
+    }
+    path = tmp_path_factory.mktemp("official") / "SMPL_FROM_OPEN.npz"
+    np.savez(path, **payload)
+    return path
+
+
+@pytest.fixture(scope="session")
+def flame_layout_head(open_head, tmp_path_factory):
+    """The open head written as a FLAME-layout pickle (5 joints, 300 + 100 components, no UVs)."""
+    nh = open_head.num_vertices
+    verts = open_head.template[:nh].astype(np.float64)
+    shapedirs = np.zeros((nh, 3, 400))
+    shapedirs[:, :, : open_head.num_identity] = open_head.data.shapedirs[:nh]
+    shapedirs[:, :, 300: 300 + open_head.num_expression] = open_head.data.expression_dirs[:nh]
+    payload = {
+        "v_template": verts,
+        "shapedirs": shapedirs,
+        "posedirs": np.zeros((nh, 3, 36)),
+        "J_regressor": _surface_regressor(verts, open_head.joint_template, k=20),
+        "weights": open_head.skin_weights.astype(np.float64),
+        "kintree_table": np.array([[4294967295] + FLAME_PARENTS[1:], list(range(5))], dtype=np.int64),
+        "f": open_head.faces.astype(np.uint32),
+    }
+    path = tmp_path_factory.mktemp("official") / "FLAME_FROM_OPEN.pkl"
+    return write_official_pickle(path, payload)

@@ -203,3 +203,28 @@ def test_every_used_uv_texel_is_covered(avatar):
             py = np.clip(((1 - uv[:, 1]) * h).astype(int), 0, h - 1)
             texels = tex[py, px]
             assert texels.min() > 0.01, f"{part.name}/{material}: untextured texels"
+
+
+@pytest.mark.parametrize("body_spec, head_spec", [
+    ("smpl", "flame"), ("smpl", "open-head"), ("open-body", "flame"),
+])
+def test_official_layouts_and_mixed_pairs_assemble(body_spec, head_spec, open_body, open_head,
+                                                   smpl_layout_body, flame_layout_head, tmp_path):
+    from fiton_usd import models
+
+    body = open_body if body_spec == "open-body" else models.load(smpl_layout_body)
+    head = open_head if head_spec == "open-head" else models.load(flame_layout_head)
+    avatar = assemble_avatar(body, head, name="Mix", expression={"jawOpen": 0.3} if head.expression_names else None,
+                             texture_size=16)
+    skin = avatar.part("Stitched")
+    assert boundary_loops(skin.faces) == []  # closed at the neck
+    assert avatar.record["align"]["loop_rms_m"] < 0.01
+    root = write_avatar(avatar, tmp_path / "Mix")
+    stage = Usd.Stage.Open(str(root))
+    assert [f for f in validate_stage(stage) if f.severity == "error"] == []
+    assert "jaw" in avatar.joint_names
+    # muting the stitch shows the cut body and the placed head
+    from fiton_usd.render.render import prepare_stage
+
+    before = prepare_stage(root, mute=("stitch",))
+    assert before.GetPrimAtPath("/Mix/Character/Body/Head/Skin").IsActive()

@@ -128,8 +128,11 @@ class Avatar:
     @property
     def materials(self) -> list[str]:
         """Every material a part or subset is bound to, sorted."""
-        names = {p.material for p in self.parts}
-        names |= {m for p in self.parts for _, m in p.subsets.values()}
+        parts = list(self.parts)
+        if self.head is not None:  # the earlier steps' meshes keep their looks too
+            parts += self.head.body.parts + self.head.head_parts
+        names = {p.material for p in parts}
+        names |= {m for p in parts for _, m in p.subsets.values()}
         return sorted(names)
 
     def part(self, name: str) -> MeshPart:
@@ -137,6 +140,13 @@ class Avatar:
             if p.name == name:
                 return p
         raise InputError(f"avatar {self.name!r} has no part {name!r}; parts: {[p.name for p in self.parts]}")
+
+
+def _uv_or_placeholder(uv, face_uv, faces):
+    """The model's UVs, or one texel for every corner when it has none (SMPL/FLAME pickles)."""
+    if uv is None or face_uv is None:
+        return np.array([[0.5, 0.5]], dtype=np.float32), np.zeros_like(faces)
+    return uv, face_uv
 
 
 def _check_name(name: str) -> str:
@@ -182,12 +192,13 @@ def body_avatar(
         beta = beta + model.phenotype_to_shape(phenotype)
     rest = model.forward(shape=beta, dtype=np.float64)
     idx, w = model.skin_influences()
+    uv, face_uv = _uv_or_placeholder(model.uv, model.face_uv_indices, model.polygons)
     parts = [MeshPart(
         name="Skin",
         points=rest.vertices.astype(np.float32),
         faces=model.polygons,
-        uv=model.uv,
-        face_uv_indices=model.face_uv_indices,
+        uv=uv,
+        face_uv_indices=face_uv,
         joint_indices=idx,
         joint_weights=w,
         material="Skin",

@@ -23,7 +23,7 @@ from . import align as _align
 from . import clips as _clips
 from . import rig as _rig
 from . import texture as _texture
-from ._avatar import Avatar, HeadBuild, MeshPart, body_avatar
+from ._avatar import Avatar, HeadBuild, MeshPart, _uv_or_placeholder, body_avatar
 from .stitch import stitch, vertex_rings
 
 log = logging.getLogger(__name__)
@@ -83,13 +83,6 @@ class _BodyMesh:
     weights: np.ndarray
     loop: np.ndarray
     cut_part: MeshPart | None = None
-
-
-def _uv_or_placeholder(uv, face_uv, faces):
-    """The model's UVs, or one texel for every corner when it has none (SMPL/FLAME pickles)."""
-    if uv is None or face_uv is None:
-        return np.array([[0.5, 0.5]], dtype=np.float32), np.zeros_like(faces)
-    return uv, face_uv
 
 
 def _body_mesh(model: BodyModel, rest) -> _BodyMesh:
@@ -255,7 +248,8 @@ def assemble_avatar(
     head_uv, head_face_uv = _uv_or_placeholder(head_model.uv, head_model.face_uv_indices, head_model.polygons)
     head_tri_uv = quads_to_triangles(head_face_uv) if head_face_uv.shape[1] == 4 else head_face_uv
     body_tris_all = quads_to_triangles(body.faces) if body.faces.shape[1] == 4 else body.faces
-    head_tris_all = quads_to_triangles(head_model.polygons)
+    head_tris_all = quads_to_triangles(head_model.polygons) if head_model.polygons.shape[1] == 4 \
+        else head_model.polygons
     from .stitch import cut_below
 
     keep = cut_below(body_tris_all, body_loop, foot)
@@ -282,11 +276,16 @@ def assemble_avatar(
     textures = dict(base.textures)
     # the head keeps its own texture; without one it shares the body's atlas and tone
     textures["Head"] = textures["Skin"] if head_texture is None else head_texture
-    if head_eyes is not None and {"eye_l", "eye_r"} <= set(joint_names):
+    eye_uv = eye_uv_idx = None
+    if head_eyes is not None and head_model.data.eye_face_uv_indices is not None:
+        eye_uv, eye_uv_idx = _texture.eye_uv_layout(head_model.data.uv, head_model.data.eye_face_uv_indices)
+        if "Eyes" not in textures:
+            textures["Eyes"] = _texture.eye_texture(head_rest.eye_vertices, head_model.eye_faces, eye_uv,
+                                                    eye_uv_idx, size=512)
+    if eye_uv is not None and {"eye_l", "eye_r"} <= set(joint_names):
         half = len(head_eyes) // 2
         eye_idx = np.array([[joint_names.index("eye_l")]] * half + [[joint_names.index("eye_r")]] * half,
                            dtype=np.int32)
-        eye_part = base.part("Eyes")
         ne = dirs.shape[0] - nh
         eye_blend = {}
         for e, unit in enumerate(head_model.expression_names):
@@ -294,8 +293,8 @@ def assemble_avatar(
             if np.abs(off).max() > 0:
                 eye_blend[unit] = off
         parts.append(MeshPart(
-            name="StitchedEyes", points=head_eyes.astype(np.float32), faces=head_model.eye_faces, uv=eye_part.uv,
-            face_uv_indices=eye_part.face_uv_indices, joint_indices=eye_idx,
+            name="StitchedEyes", points=head_eyes.astype(np.float32), faces=head_model.eye_faces, uv=eye_uv,
+            face_uv_indices=eye_uv_idx, joint_indices=eye_idx,
             joint_weights=np.ones_like(eye_idx, dtype=np.float32), material="Eyes", blend_shapes=eye_blend))
     rest = np.array(rest_joints)
     clips = _clips.standard_clips(joint_names, np.array(parents), rest)
@@ -320,11 +319,10 @@ def assemble_avatar(
     unskinned = dict(joint_indices=np.zeros((1, 1), dtype=np.int32), joint_weights=np.ones((1, 1), np.float32))
     head_parts = [MeshPart(name="Skin", points=head_rest.vertices.astype(np.float32), faces=head_model.polygons,
                            uv=head_uv, face_uv_indices=head_face_uv, material="Head", **unskinned)]
-    if head_rest.eye_vertices is not None and head_model.eye_faces is not None:
-        eye_part = base.part("Eyes")
+    if eye_uv is not None:
         head_parts.append(MeshPart(name="Eyes", points=head_rest.eye_vertices.astype(np.float32),
-                                   faces=head_model.eye_faces, uv=eye_part.uv,
-                                   face_uv_indices=eye_part.face_uv_indices, material="Eyes", **unskinned))
+                                   faces=head_model.eye_faces, uv=eye_uv, face_uv_indices=eye_uv_idx,
+                                   material="Eyes", **unskinned))
     build = HeadBuild(
         body=base, kept_faces=kept, head_parts=head_parts, transform=fit.matrix(), cut_part=body.cut_part,
         figures={
