@@ -147,7 +147,7 @@ def _surface_regressor(points, joints, k=30):
 def _fold_weights(weights, names, parents, kept):
     """Each joint's weights go to its nearest ancestor-or-self among ``kept``."""
     out = np.zeros((weights.shape[0], len(kept)))
-    for j, name in enumerate(names):
+    for j in range(len(names)):
         a = j
         while names[a] not in kept and parents[a] >= 0:
             a = parents[a]
