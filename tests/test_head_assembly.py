@@ -219,6 +219,12 @@ def test_official_layouts_and_mixed_pairs_assemble(body_spec, head_spec, open_bo
     skin = avatar.part("Stitched")
     assert boundary_loops(skin.faces) == []  # closed at the neck
     assert avatar.record["align"]["loop_rms_m"] < 0.01
+    from fiton_usd.assemble.stitch import vertex_rings
+
+    ring = np.concatenate(vertex_rings(skin.faces, _seam_vertices(avatar), 3, len(skin.points)))
+    folds, pairs = _band_folds(skin.points.astype(np.float64), skin.faces, ring)
+    kind = "welded" if avatar.record["stitch"]["welded"] else "bridged"
+    assert folds == 0 and pairs > 50, f"{folds} folded pairs at a {kind} seam"
     root = write_avatar(avatar, tmp_path / "Mix")
     stage = Usd.Stage.Open(str(root))
     assert [f for f in validate_stage(stage) if f.severity == "error"] == []

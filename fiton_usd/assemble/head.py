@@ -24,7 +24,7 @@ from . import clips as _clips
 from . import rig as _rig
 from . import texture as _texture
 from ._avatar import Avatar, HeadBuild, MeshPart, _uv_or_placeholder, body_avatar
-from .stitch import stitch, vertex_rings
+from .stitch import WELD_GAP, stitch, vertex_rings
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +35,8 @@ ALIGN_METHODS = ("procrustes", "paper")
 MAX_LOOP_RATIO = 1.3
 #: Rings either side of the seam whose skin weights are smoothed, and the passes.
 WEIGHT_BAND_RINGS, WEIGHT_SMOOTHING = 6, 20
+#: Gap (metres) left between the body's cut and the lowest point of a bridged head's loop.
+BRIDGE_MARGIN = 0.01
 #: Head joints that join the body's skeleton (as children of its head joint).
 _EXTRA_JOINTS = ("jaw", "eye_l", "eye_r")
 
@@ -86,30 +88,45 @@ class _BodyMesh:
 
 
 def _body_mesh(model: BodyModel, rest) -> _BodyMesh:
+    """The body with its stored neck loop, or cut by the plane between its neck and head joints."""
     uv, face_uv = _uv_or_placeholder(model.uv, model.face_uv_indices, model.polygons)
     if model.neck_loop is not None:
         loop = _align.order_loop(model.neck_loop, model.template.astype(np.float64))
         return _BodyMesh(rest.vertices, model.polygons, uv, face_uv, model.skin_weights.astype(np.float64), loop)
-    from .neck import interpolate_at_cut, plane_cut
-
     names = list(model.joint_names)
     neck_name = next((n for n in ("neck", "neck_01", "neck01") if n in names), None)
     if neck_name is None or "head" not in names:
         raise InputError(f"body model {model.name!r} stores no neck loop and has no neck and head joints to "
                          f"cut between; joints: {', '.join(names[:8])}, …")
     neck, head = rest.joints[names.index(neck_name)], rest.joints[names.index("head")]
-    tris = model.faces
+    return _plane_body_mesh(model, rest, 0.5 * (neck + head), head - neck)
+
+
+def _plane_body_mesh(model: BodyModel, rest, origin: np.ndarray, normal: np.ndarray) -> _BodyMesh:
+    """The body below the plane (``origin``, ``normal``): new vertices on the cut, UVs and weights lerped."""
+    from .neck import interpolate_at_cut, plane_cut
+
     foot = int(np.argmin(rest.vertices[:, 1]))
-    cut = plane_cut(rest.vertices, tris, 0.5 * (neck + head), head - neck, foot)
+    cut = plane_cut(rest.vertices, model.faces, origin, normal, foot)
     weights = interpolate_at_cut(model.skin_weights.astype(np.float64), cut)
+    uv, face_uv = _uv_or_placeholder(model.uv, model.face_uv_indices, model.polygons)
+    # per-vertex texture coordinates (the first corner of each vertex), lerped onto the cut
+    vertex_uv = np.zeros((model.num_vertices, 2), dtype=np.float64)
+    vertex_uv[model.polygons.ravel()[::-1]] = uv[face_uv.ravel()[::-1]]
+    cut_uv = interpolate_at_cut(vertex_uv, cut).astype(np.float32)
     loop = _align.order_loop(cut.loop, cut.points)
-    tri_uv = np.zeros_like(cut.triangles)
     idx, w = _rig.compact_influences(weights)
     part = MeshPart(name="Skin", points=cut.points.astype(np.float32), faces=cut.triangles.astype(np.int32),
-                    uv=np.array([[0.5, 0.5]], dtype=np.float32), face_uv_indices=tri_uv.astype(np.int32),
+                    uv=cut_uv, face_uv_indices=cut.triangles.astype(np.int32),
                     joint_indices=idx, joint_weights=w, material="Skin")
-    return _BodyMesh(cut.points, cut.triangles, np.array([[0.5, 0.5]], dtype=np.float32), tri_uv, weights,
-                     loop, part)
+    return _BodyMesh(cut.points, cut.triangles, cut_uv, cut.triangles, weights, loop, part)
+
+
+def _loop_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid and upward unit normal of the best-fit plane through a loop."""
+    centre = points.mean(axis=0)
+    normal = np.linalg.svd(points - centre)[2][-1]
+    return centre, (normal if normal[1] >= 0 else -normal)
 
 
 def assemble_avatar(
@@ -198,7 +215,17 @@ def assemble_avatar(
     head_eyes = fit.apply(head_rest.eye_vertices) if head_rest.eye_vertices is not None else None
     head_joints = fit.apply(head_rest.joints)
 
-    # 2. cut and stitch
+    # 2. cut and stitch. Loops that cannot be welded are bridged; where the placed
+    # head's loop dips below the body's cut the strip would fold back, so the body
+    # is then cut again by a parallel plane just below the head's loop.
+    weldable = (len(body_loop) == len(head_loop)
+                and np.linalg.norm(body_pts[body_loop] - head_pts[head_loop], axis=1).max() < WELD_GAP)
+    if not weldable:
+        origin, normal = _loop_plane(body_pts[body_loop])
+        lowest = float(((head_pts[head_loop] - origin) @ normal).min())
+        if lowest < BRIDGE_MARGIN:
+            body = _plane_body_mesh(body_model, body_rest, origin + (lowest - BRIDGE_MARGIN) * normal, normal)
+            body_pts, body_loop = body.points, body.loop
     foot = int(np.argmin(body_pts[:, 1]))
     st = stitch(body_pts, body.faces, body_loop, foot, head_pts, head_model.polygons, head_loop)
 
