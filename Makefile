@@ -22,6 +22,10 @@ demo: setup
 	$(BIN)/fiton render renders/demo/Default/Default.usda --turntable 8 --size 384x512 --spp 16 --denoise --out renders/demo/turntable
 	$(BIN)/fiton render renders/demo/Default/Default.usda --focus head --size 512x512 --spp 32 --denoise --out renders/demo/head
 	$(BIN)/fiton package renders/demo/Default/Default.usda --usdz renders/demo/Default.usdz
+	$(BIN)/fiton avatar --head open-head --head-identity 1,-0.5,0.5 --expression jawOpen=0.2,mouthSmileLeft=0.5,mouthSmileRight=0.5 --name Kai --out renders/demo/Kai
+	$(BIN)/fiton validate renders/demo/Kai/Kai.usda
+	$(BIN)/fiton render renders/demo/Kai/Kai.usda --focus head --size 512x512 --spp 32 --denoise --out renders/demo/kai
+	$(BIN)/fiton render renders/demo/Kai/Kai.usda --clip neck_bend --time 12.75 --focus head --size 512x512 --spp 32 --denoise --out renders/demo/kai_bend
 
 test: setup
 	$(BIN)/python -m pytest -q

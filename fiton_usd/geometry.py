@@ -71,3 +71,35 @@ def girth(vertices: np.ndarray, triangles: np.ndarray, y: float, *, max_abs_x: f
     if len(pts) < 3:
         return 0.0
     return float(ConvexHull(pts).area)  # in 2-D, "area" is the perimeter
+
+
+def self_intersections(points: np.ndarray, triangles: np.ndarray, *, eps: float = 1e-9) -> int:
+    """How many (edge, triangle) pairs of ``triangles (F, 3)`` cross, skipping pairs that share a vertex.
+
+    Every edge of every triangle is tested against every other triangle
+    (Möller–Trumbore on the segment), so this is O(F²): meant for bands of a
+    few thousand triangles, such as a stitched seam.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    tris = np.asarray(triangles)
+    v0, v1, v2 = p[tris[:, 0]], p[tris[:, 1]], p[tris[:, 2]]
+    e1, e2 = v1 - v0, v2 - v0
+    edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    edges = np.unique(np.sort(edges, axis=1), axis=0)
+    hits = 0
+    for start in range(0, len(edges), 256):
+        ed = edges[start:start + 256]
+        o, d = p[ed[:, 0]][:, None], (p[ed[:, 1]] - p[ed[:, 0]])[:, None]  # (E, 1, 3)
+        h = np.cross(d, e2[None])
+        a = np.einsum("etk,etk->et", np.broadcast_to(e1[None], h.shape), h)
+        ok = np.abs(a) > eps
+        f = np.where(ok, 1.0 / np.where(ok, a, 1.0), 0.0)
+        s = o - v0[None]
+        u = f * np.einsum("etk,etk->et", s, h)
+        q = np.cross(s, e1[None])
+        v = f * np.einsum("etk,etk->et", np.broadcast_to(d, q.shape), q)
+        t = f * np.einsum("etk,etk->et", np.broadcast_to(e2[None], q.shape), q)
+        crossing = ok & (u > eps) & (v > eps) & (u + v < 1 - eps) & (t > eps) & (t < 1 - eps)
+        shares = (tris[None, :, :, None] == ed[:, None, None, :]).any(axis=(2, 3))
+        hits += int((crossing & ~shares).sum())
+    return hits

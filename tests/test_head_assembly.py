@@ -234,3 +234,26 @@ def test_official_layouts_and_mixed_pairs_assemble(body_spec, head_spec, open_bo
 
     before = prepare_stage(root, mute=("stitch",))
     assert before.GetPrimAtPath("/Mix/Character/Body/Head/Skin").IsActive()
+
+
+def test_the_seam_band_does_not_intersect_itself(avatar, open_body, open_head, smpl_layout_body, flame_layout_head):
+    from fiton_usd import geometry, models
+    from fiton_usd.assemble.stitch import vertex_rings
+
+    bridged = assemble_avatar(models.load(smpl_layout_body), models.load(flame_layout_head), name="Br",
+                              texture_size=16)
+    for a in (avatar, bridged):
+        skin = a.part("Stitched")
+        ring = np.concatenate(vertex_rings(skin.faces, _seam_vertices(a), 3, len(skin.points)))
+        band = skin.faces[np.isin(skin.faces, ring).all(axis=1)]
+        assert len(band) > 100
+        assert geometry.self_intersections(skin.points, band) == 0
+
+
+def test_self_intersection_counter_sees_a_crossing():
+    from fiton_usd import geometry
+
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.2, 0.2, -0.5], [0.3, 0.2, 0.5], [0.2, 0.3, 0.5]], float)
+    assert geometry.self_intersections(pts, np.array([[0, 1, 2], [3, 4, 5]])) > 0
+    pts[3:, 2] += 1.0  # lift the second triangle clear of the first
+    assert geometry.self_intersections(pts, np.array([[0, 1, 2], [3, 4, 5]])) == 0
