@@ -98,6 +98,21 @@ def _translation(m: np.ndarray) -> Gf.Matrix4d:
     return out
 
 
+def author_skeleton(skel: UsdSkel.Skeleton, avatar: Avatar) -> tuple[list[str], np.ndarray]:
+    """Joints, world ``bindTransforms`` and parent-local ``restTransforms`` of ``avatar`` on ``skel``.
+
+    Returns the joint paths and the ``(J, 3)`` parent-local rest offsets (the clips' translations).
+    """
+    joints = joint_paths(avatar.joint_names, avatar.parents)
+    rest = np.asarray(avatar.rest_joints, dtype=np.float64)
+    parents = np.asarray(avatar.parents)
+    local = rest - np.where(parents[:, None] >= 0, rest[np.maximum(parents, 0)], 0.0)
+    skel.CreateJointsAttr(Vt.TokenArray(joints))
+    skel.CreateBindTransformsAttr(Vt.Matrix4dArray([_translation(p) for p in rest]))
+    skel.CreateRestTransformsAttr(Vt.Matrix4dArray([_translation(p) for p in local]))
+    return joints, local
+
+
 def _author_mesh(stage: Usd.Stage, path: Sdf.Path, part: MeshPart, *, skinned: bool = True) -> None:
     """A mesh prim for ``part``: geometry, ``st``, material subsets and (if ``skinned``) its skinning."""
     _author_geometry(stage, path, part)
@@ -197,13 +212,8 @@ def _write_body_layer(path: Path, avatar: Avatar) -> dict:
     skel_path = character.GetPath().AppendChild("Skeleton")
     skel = UsdSkel.Skeleton.Define(stage, skel_path)
     UsdSkel.BindingAPI.Apply(character.GetPrim()).CreateSkeletonRel().SetTargets([skel_path])
-    joints = joint_paths(avatar.joint_names, avatar.parents)
-    rest = np.asarray(avatar.rest_joints, dtype=np.float64)
+    joints, local = author_skeleton(skel, avatar)
     parents = np.asarray(avatar.parents)
-    local = rest - np.where(parents[:, None] >= 0, rest[np.maximum(parents, 0)], 0.0)
-    skel.CreateJointsAttr(Vt.TokenArray(joints))
-    skel.CreateBindTransformsAttr(Vt.Matrix4dArray([_translation(p) for p in rest]))
-    skel.CreateRestTransformsAttr(Vt.Matrix4dArray([_translation(p) for p in local]))
     UsdSkel.BindingAPI.Apply(skel.GetPrim())
 
     anims = UsdGeom.Scope.Define(stage, character.GetPath().AppendChild("Animations"))

@@ -25,14 +25,7 @@ import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from ..assemble import Avatar
-from .avatar import (
-    _author_clip,
-    _author_geometry,
-    _author_skinning,
-    _set_layer_metadata,
-    _translation,
-    joint_paths,
-)
+from .avatar import _author_clip, _author_geometry, _author_skinning, _set_layer_metadata, author_skeleton
 
 log = logging.getLogger(__name__)
 
@@ -48,36 +41,35 @@ def _paths(avatar: Avatar):
     return character, body, body.AppendChild("Head")
 
 
+def _finish(stage: Usd.Stage, step: str, figures: dict) -> dict:
+    _set_layer_metadata(stage, step, figures)
+    stage.GetRootLayer().Save()
+    return figures
+
+
 def _cut(path: Path, avatar: Avatar) -> dict:
     build = avatar.head
     stage = Usd.Stage.CreateNew(str(path))
     _, body, head = _paths(avatar)
+    skin_path = body.AppendChild("Skin")
     if build.cut_part is not None:  # a plane cut made new vertices: the cut body replaces the skin
-        _author_geometry(stage, body.AppendChild("Skin"), build.cut_part)
-        _author_skinning(stage, body.AppendChild("Skin"), build.cut_part)
-        UsdGeom.Xform.Define(stage, head)
-        for part in build.head_parts:
-            _author_geometry(stage, head.AppendChild(part.name), part)
-        figures = build.figures["cut"]
-        _set_layer_metadata(stage, "cut", figures)
-        stage.GetRootLayer().Save()
-        return figures
-    skin = build.body.part("Skin")
-    kept = build.kept_faces
-    mesh = UsdGeom.Mesh(stage.OverridePrim(body.AppendChild("Skin")))
-    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(kept), skin.faces.shape[1], np.int32)))
-    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(skin.faces[kept].astype(np.int32).ravel()))
-    st = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
-                                                 UsdGeom.Tokens.faceVarying)
-    st.SetIndices(Vt.IntArray.FromNumpy(skin.face_uv_indices[kept].astype(np.int32).ravel()))
-    stage.OverridePrim(body.AppendChild("Eyes")).SetActive(False)
+        _author_geometry(stage, skin_path, build.cut_part)
+        _author_skinning(stage, skin_path, build.cut_part)
+    else:  # an edge-loop cut: the same points, fewer faces
+        skin = build.body.part("Skin")
+        kept = build.kept_faces
+        mesh = UsdGeom.Mesh(stage.OverridePrim(skin_path))
+        mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(kept), skin.faces.shape[1], np.int32)))
+        mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(skin.faces[kept].astype(np.int32).ravel()))
+        st = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
+                                                     UsdGeom.Tokens.faceVarying)
+        st.SetIndices(Vt.IntArray.FromNumpy(skin.face_uv_indices[kept].astype(np.int32).ravel()))
+    if any(p.name == "Eyes" for p in build.body.parts):  # the body's own eyes go with its head
+        stage.OverridePrim(body.AppendChild("Eyes")).SetActive(False)
     UsdGeom.Xform.Define(stage, head)
     for part in build.head_parts:
         _author_geometry(stage, head.AppendChild(part.name), part)
-    figures = build.figures["cut"]
-    _set_layer_metadata(stage, "cut", figures)
-    stage.GetRootLayer().Save()
-    return figures
+    return _finish(stage, "cut", build.figures["cut"])
 
 
 def _align(path: Path, avatar: Avatar) -> dict:
@@ -89,9 +81,7 @@ def _align(path: Path, avatar: Avatar) -> dict:
     xform.AddTransformOp().Set(Gf.Matrix4d(build.transform.T.tolist()))
     figures = {k: v for k, v in build.figures["align"].items() if isinstance(v, int | float | bool | str)}
     xform.GetPrim().SetCustomDataByKey("fiton:align", figures)
-    _set_layer_metadata(stage, "align", figures)
-    stage.GetRootLayer().Save()
-    return figures
+    return _finish(stage, "align", figures)
 
 
 def _stitch(path: Path, avatar: Avatar) -> dict:
@@ -101,24 +91,16 @@ def _stitch(path: Path, avatar: Avatar) -> dict:
         _author_geometry(stage, body.AppendChild(part.name), part)
     stage.OverridePrim(body.AppendChild("Skin")).SetActive(False)
     stage.OverridePrim(head).SetActive(False)
-    figures = avatar.head.figures["stitch"]
-    _set_layer_metadata(stage, "stitch", figures)
-    stage.GetRootLayer().Save()
-    return figures
+    return _finish(stage, "stitch", avatar.head.figures["stitch"])
 
 
 def _rig(path: Path, avatar: Avatar) -> dict:
     build = avatar.head
     stage = Usd.Stage.CreateNew(str(path))
     character, body, _ = _paths(avatar)
-    joints = joint_paths(avatar.joint_names, avatar.parents)
-    rest = np.asarray(avatar.rest_joints, dtype=np.float64)
-    parents = np.asarray(avatar.parents)
-    local = rest - np.where(parents[:, None] >= 0, rest[np.maximum(parents, 0)], 0.0)
     skel = UsdSkel.Skeleton(stage.OverridePrim(character.AppendChild("Skeleton")))
-    skel.CreateJointsAttr(Vt.TokenArray(joints))
-    skel.CreateBindTransformsAttr(Vt.Matrix4dArray([_translation(p) for p in rest]))
-    skel.CreateRestTransformsAttr(Vt.Matrix4dArray([_translation(p) for p in local]))
+    joints, local = author_skeleton(skel, avatar)
+    parents = np.asarray(avatar.parents)
     for part in avatar.parts:
         _author_skinning(stage, body.AppendChild(part.name), part)
     shapes = sorted({n for p in avatar.parts for n, o in p.blend_shapes.items() if np.abs(o).max() > 0})
@@ -144,10 +126,7 @@ def _rig(path: Path, avatar: Avatar) -> dict:
             UsdSkel.BindingAPI(stage.OverridePrim(character.AppendChild("Skeleton"))).CreateAnimationSourceRel() \
                 .SetTargets([anims.AppendChild(name)])
     clip_set.ClearVariantSelection()
-    figures = build.figures["rig"]
-    _set_layer_metadata(stage, "rig", figures)
-    stage.GetRootLayer().Save()
-    return figures
+    return _finish(stage, "rig", build.figures["rig"])
 
 
 def write_head_steps(folder: Path, avatar: Avatar) -> dict[str, dict]:
