@@ -10,6 +10,8 @@ __all__ = [
     "UnsafePickleError",
     "ShapeError",
     "MissingDependencyError",
+    "RunFailedError",
+    "NoPersonError",
 ]
 
 
@@ -46,3 +48,13 @@ class ShapeError(InputError):
 
 class MissingDependencyError(FitonError, ImportError):
     """An optional dependency is not installed; the message names the extra."""
+
+
+class RunFailedError(FitonError):
+    """The input was fine but the run could not produce a result (CLI exit code 1)."""
+
+    exit_code = 1
+
+
+class NoPersonError(RunFailedError):
+    """No person was found in the photo."""

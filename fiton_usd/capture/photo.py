@@ -1,0 +1,113 @@
+"""Reading photos: any OpenImageIO format, upright (EXIF orientation), as sRGB floats.
+
+JPEG, PNG, TIFF and EXR; 8-, 16-bit and float; grey, RGB and RGBA (alpha is
+composited over white, as a viewer shows it). Linear EXRs are encoded to sRGB.
+The camera's focal length is taken from EXIF where the file has it.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..imageio import linear_to_srgb
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Photo", "read_photo", "orient", "MIN_SIDE"]
+
+#: Photos smaller than this on their short side cannot hold a person we can fit.
+MIN_SIDE = 64
+
+
+@dataclass(frozen=True)
+class Photo:
+    """An upright photo.
+
+    Attributes:
+        pixels: ``(H, W, 3) float32`` sRGB in [0, 1], row 0 at the top.
+        path: where it came from.
+        focal_35mm: the 35 mm-equivalent focal length from EXIF, or None.
+        focal_px: the focal length in pixels when EXIF gives enough to know it, or None.
+    """
+
+    pixels: np.ndarray
+    path: str
+    focal_35mm: float | None = None
+    focal_px: float | None = None
+
+    @property
+    def height(self) -> int:
+        return self.pixels.shape[0]
+
+    @property
+    def width(self) -> int:
+        return self.pixels.shape[1]
+
+
+def orient(pixels: np.ndarray, orientation: int) -> np.ndarray:
+    """Apply EXIF ``orientation`` (1–8) so the image is upright."""
+    ops = {
+        1: lambda a: a,
+        2: lambda a: a[:, ::-1],
+        3: lambda a: a[::-1, ::-1],
+        4: lambda a: a[::-1],
+        5: lambda a: np.swapaxes(a, 0, 1),
+        6: lambda a: np.swapaxes(a, 0, 1)[:, ::-1],
+        7: lambda a: np.swapaxes(a, 0, 1)[::-1, ::-1],
+        8: lambda a: np.swapaxes(a, 0, 1)[::-1],
+    }
+    return np.ascontiguousarray(ops.get(int(orientation), ops[1])(pixels))
+
+
+def read_photo(path: str | Path) -> Photo:
+    """Read ``path`` as an upright sRGB :class:`Photo`.
+
+    Raises:
+        InputError: the file is missing, empty, truncated, not an image, or too
+            small (the message names the file).
+    """
+    import OpenImageIO as oiio
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"photo {str(path)!r} does not exist")
+    if path.stat().st_size == 0:
+        raise InputError(f"photo {str(path)!r} is an empty file")
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise InputError(f"photo {str(path)!r} is not an image OpenImageIO can read ({oiio.geterror().strip()})")
+    try:
+        spec = inp.spec()
+        data = inp.read_image(format=oiio.FLOAT)
+        error = inp.geterror()
+    finally:
+        inp.close()
+    if data is None or error:
+        raise InputError(f"photo {str(path)!r} is truncated or damaged ({error.strip() or 'no pixels'})")
+    pixels = np.asarray(data, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
+    linear = spec.format.basetype in (oiio.FLOAT, oiio.HALF) and path.suffix.lower() == ".exr"
+    if spec.nchannels in (1, 2):  # grey (+ alpha)
+        grey = pixels[..., :1]
+        pixels = np.concatenate([grey, grey, grey] + ([pixels[..., 1:2]] if spec.nchannels == 2 else []), -1)
+    if pixels.shape[2] >= 4:
+        alpha = np.clip(pixels[..., 3:4], 0, 1)
+        rgb = pixels[..., :3]
+        pixels = rgb * alpha + (1.0 - alpha)  # over white (in the file's own encoding)
+    pixels = pixels[..., :3]
+    if linear:
+        pixels = linear_to_srgb(pixels)
+    pixels = orient(np.clip(pixels, 0.0, 1.0), spec.get_int_attribute("Orientation", 1))
+    if min(pixels.shape[:2]) < MIN_SIDE:
+        raise InputError(f"photo {str(path)!r} is {pixels.shape[1]}x{pixels.shape[0]} px; "
+                         f"give at least {MIN_SIDE} px on the short side")
+    focal_35 = spec.get_float_attribute("Exif:FocalLengthIn35mmFilm", 0.0) or None
+    focal_px = None
+    if focal_35:
+        # 35 mm equivalent: 36 mm across the long side of the (upright) image
+        focal_px = float(focal_35) / 36.0 * max(pixels.shape[:2])
+    return Photo(pixels.astype(np.float32), str(path), float(focal_35) if focal_35 else None, focal_px)

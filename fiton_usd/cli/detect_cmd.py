@@ -1,0 +1,53 @@
+"""``fiton detect``: what the capture stage sees in a photo — keypoints, mask, face — with an overlay."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from pathlib import Path
+
+from ._args import subcommand
+
+log = logging.getLogger(__name__)
+
+HELP = "detect the person in a photo: BODY_25 keypoints, mask, face landmarks, and an overlay PNG"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = subcommand(sub, "detect", HELP)
+    p.add_argument("photo", metavar="PHOTO", help="JPEG, PNG, TIFF or EXR photo")
+    p.add_argument("--keypoints", metavar="FILE", help="OpenPose or COCO keypoint JSON instead of the detector")
+    p.add_argument("--mask", metavar="FILE", help="person mask image instead of the detector's")
+    p.add_argument("--person", type=int, help="which person of a --keypoints file (default: the largest)")
+    p.add_argument("--out", required=True, help="folder for keypoints.json, mask.png, face.json, overlay.png")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .._atomic import atomic_directory
+    from ..capture import observe
+    from ..capture.overlay import draw_overlay
+    from ..imageio import write_image
+
+    obs = observe(args.photo, keypoints=args.keypoints, mask=args.mask, person=args.person)
+    out = Path(args.out)
+    with atomic_directory(out) as tmp:
+        people = {"version": 1.3, "people": [{"pose_keypoints_2d": obs.keypoints.ravel().round(3).tolist()}]}
+        (tmp / "keypoints.json").write_text(json.dumps(people) + "\n")
+        if obs.mask is not None:
+            write_image(tmp / "mask.png", obs.mask.astype(np.float32))
+        if obs.face is not None:
+            (tmp / "face.json").write_text(json.dumps({"landmarks": obs.face.round(3).tolist()}) + "\n")
+        write_image(tmp / "overlay.png", draw_overlay(obs.photo.pixels, obs.keypoints, obs.mask, obs.face))
+        summary = {"photo": obs.photo.path, "size": [obs.photo.width, obs.photo.height], "person": obs.person,
+                   "sources": obs.sources, "warnings": obs.warnings, "figures": obs.figures,
+                   "focal_px": obs.photo.focal_px}
+        (tmp / "observation.json").write_text(json.dumps(summary, indent=2) + "\n")
+    for w in obs.warnings:
+        print(f"warning: {w}")
+    print(f"wrote {out}/: keypoints ({obs.sources.get('keypoints')}), mask ({obs.sources.get('mask', 'none')}), "
+          f"face ({obs.sources.get('face', 'none')}), overlay.png")
+    return 0

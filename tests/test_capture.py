@@ -1,0 +1,206 @@
+"""Capture: reading photos, keypoint files, masks, and the offline detector on a render of ours."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from fiton_usd.capture import MIN_PERSON_PX, observe
+from fiton_usd.capture.keypoints import BODY_25, COCO_17, choose_person, read_keypoints
+from fiton_usd.capture.masks import mask_iou, read_mask, refine_mask
+from fiton_usd.capture.photo import read_photo
+from fiton_usd.cli.main import main
+from fiton_usd.errors import InputError, NoPersonError
+from fiton_usd.imageio import write_image
+
+
+def _write(path, pixels, fmt="uint8", attrs=None):
+    import OpenImageIO as oiio
+
+    pixels = np.asarray(pixels, dtype=np.float32)
+    h, w = pixels.shape[:2]
+    c = 1 if pixels.ndim == 2 else pixels.shape[2]
+    spec = oiio.ImageSpec(w, h, c, {"uint8": oiio.UINT8, "uint16": oiio.UINT16, "half": oiio.HALF}[fmt])
+    for k, v in (attrs or {}).items():
+        spec.attribute(k, v)
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), spec)
+    out.write_image(pixels.reshape(h, w, c))
+    out.close()
+    return path
+
+
+def test_photos_of_every_kind_read_as_upright_srgb(tmp_path):
+    rng = np.random.default_rng(0)
+    base = rng.uniform(0, 1, (80, 120, 3)).astype(np.float32)
+    png = read_photo(_write(tmp_path / "a.png", base))
+    np.testing.assert_allclose(png.pixels, base, atol=1 / 255)
+    grey = read_photo(_write(tmp_path / "g.tif", base[..., 0], "uint16"))
+    np.testing.assert_allclose(grey.pixels[..., 1], base[..., 0], atol=1e-4)
+    rgba = np.concatenate([base, np.zeros((80, 120, 1), np.float32)], -1)
+    assert read_photo(_write(tmp_path / "t.png", rgba)).pixels.min() > 0.99  # transparent → white
+    from fiton_usd.imageio import srgb_to_linear
+
+    exr = read_photo(_write(tmp_path / "l.exr", srgb_to_linear(base), "half"))
+    np.testing.assert_allclose(exr.pixels, base, atol=5e-3)
+    rotated = read_photo(_write(tmp_path / "r.jpg", base, attrs={"Orientation": 6}))
+    assert rotated.pixels.shape == (120, 80, 3)  # turned upright
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"", "empty file"),
+    (b"this is not a picture", "not an image"),
+])
+def test_unreadable_photos_name_the_file(tmp_path, content, message):
+    path = tmp_path / "photo.jpg"
+    path.write_bytes(content)
+    with pytest.raises(InputError, match=message):
+        read_photo(path)
+
+
+def test_a_truncated_photo_is_refused(tmp_path):
+    path = _write(tmp_path / "full.jpg", np.full((200, 200, 3), 0.5, np.float32))
+    cut = tmp_path / "cut.jpg"
+    cut.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 3])
+    with pytest.raises(InputError, match="cut.jpg"):
+        read_photo(cut)
+
+
+def _openpose(path, people):
+    path.write_text(json.dumps({"people": [{"pose_keypoints_2d": p.ravel().tolist()} for p in people]}))
+    return path
+
+
+def _standing(scale=1.0, dx=0.0):
+    kp = np.zeros((25, 3))
+    pts = {"nose": (0, -80), "neck": (0, -60), "right_shoulder": (-20, -60), "left_shoulder": (20, -60),
+           "right_elbow": (-30, -30), "left_elbow": (30, -30), "right_wrist": (-35, 0), "left_wrist": (35, 0),
+           "mid_hip": (0, 0), "right_hip": (-10, 0), "left_hip": (10, 0), "right_knee": (-10, 40),
+           "left_knee": (10, 40), "right_ankle": (-10, 80), "left_ankle": (10, 80)}
+    for name, (x, y) in pts.items():
+        kp[BODY_25.index(name)] = [200 + dx + scale * x, 200 + scale * y, 0.9]
+    return kp
+
+
+def test_openpose_and_coco_files_give_body_25(tmp_path):
+    kp = _standing()
+    people = read_keypoints(_openpose(tmp_path / "op.json", [kp]))
+    np.testing.assert_allclose(people[0], kp)
+    coco = np.zeros((17, 3))
+    for i, name in enumerate(COCO_17):
+        coco[i] = kp[BODY_25.index(name)]
+        coco[i, 2] = 2 if kp[BODY_25.index(name), 2] > 0 else 0
+    (tmp_path / "coco.json").write_text(json.dumps({"annotations": [{"keypoints": coco.ravel().tolist()}]}))
+    (from_coco,) = read_keypoints(tmp_path / "coco.json")
+    np.testing.assert_allclose(from_coco[BODY_25.index("neck"), :2], kp[BODY_25.index("neck"), :2])
+
+
+def test_the_largest_person_is_chosen_unless_one_is_named(tmp_path):
+    small, big = _standing(0.5, -100), _standing(1.5, 100)
+    assert choose_person([small, big], None)[0] == 1
+    assert choose_person([small, big], 0)[0] == 0
+    with pytest.raises(InputError, match="has 2 person"):
+        choose_person([small, big], 5)
+
+
+def test_keypoint_files_drive_the_capture_without_the_detector(tmp_path):
+    photo = _write(tmp_path / "p.png", np.full((400, 400, 3), 0.5, np.float32))
+    truth = np.zeros((400, 400), bool)
+    truth[120:290, 170:230] = True
+    write_image(tmp_path / "m.png", truth.astype(np.float32))
+    obs = observe(photo, keypoints=_openpose(tmp_path / "k.json", [_standing(1.2)]), mask=tmp_path / "m.png")
+    assert obs.sources["keypoints"].endswith("k.json") and obs.sources["mask"].endswith("m.png")
+    assert mask_iou(obs.mask, truth) == 1.0
+    assert any("left_big_toe" not in w for w in obs.warnings)
+
+
+def test_a_person_partly_out_of_frame_is_warned_about(tmp_path):
+    photo = _write(tmp_path / "p.png", np.full((400, 400, 3), 0.5, np.float32))
+    kp = _standing(1.2)
+    kp[BODY_25.index("left_ankle")] = [210, 460, 0.9]  # below the frame
+    obs = observe(photo, keypoints=_openpose(tmp_path / "k.json", [kp]), mask=None)
+    assert any("left_ankle" in w for w in obs.warnings)
+
+
+def test_a_tiny_person_is_refused_with_the_reason(tmp_path):
+    photo = _write(tmp_path / "p.png", np.full((400, 400, 3), 0.5, np.float32))
+    with pytest.raises(InputError, match=f"at least {MIN_PERSON_PX} px"):
+        observe(photo, keypoints=_openpose(tmp_path / "k.json", [_standing(0.5)]))
+
+
+def test_a_mask_of_the_wrong_size_is_refused(tmp_path):
+    write_image(tmp_path / "m.png", np.ones((10, 20), np.float32))
+    with pytest.raises(InputError, match="20x10 px but the photo is 40x30"):
+        read_mask(tmp_path / "m.png", (30, 40))
+
+
+def test_grabcut_tightens_a_coarse_mask():
+    rng = np.random.default_rng(2)
+    h = w = 160
+    yy, xx = np.mgrid[:h, :w]
+    truth = (xx - 80) ** 2 / 30 ** 2 + (yy - 80) ** 2 / 60 ** 2 < 1
+    image = np.where(truth[..., None], [0.8, 0.55, 0.45], [0.2, 0.35, 0.6]).astype(np.float32)
+    image += rng.normal(0, 0.03, image.shape).astype(np.float32)
+    import cv2
+
+    coarse = cv2.GaussianBlur(cv2.dilate(truth.astype(np.uint8), np.ones((15, 15), np.uint8)).astype(np.float32),
+                              (21, 21), 0)
+    refined = refine_mask(np.clip(image, 0, 1), coarse)
+    # a 15 px overshoot (IoU 0.68) comes back to about a pixel around a 5,600 px blob
+    assert mask_iou(refined, truth) > mask_iou(coarse > 0.5, truth) + 0.2
+    assert mask_iou(refined, truth) > 0.92
+
+
+@pytest.fixture(scope="module")
+def rendered_person(open_body, tmp_path_factory):
+    """A photoreal render of an avatar (our renderer), with its true silhouette and camera."""
+    from fiton_usd.assemble import body_avatar
+    from fiton_usd.render import RenderOptions, render_stage
+    from fiton_usd.usd import write_avatar
+
+    folder = tmp_path_factory.mktemp("photo")
+    root = write_avatar(body_avatar(open_body, name="Pia", phenotype={"gender": 0.3}, texture_size=256),
+                        folder / "Pia")
+    result = render_stage(root, folder / "r", RenderOptions(width=384, height=512, spp=16, denoise=True,
+                                                            clip="apose"))
+    from fiton_usd.render.raster import silhouette
+    from fiton_usd.render.render import prepare_stage
+    from fiton_usd.render.scene import read_stage
+
+    truth = np.zeros((512, 384), bool)
+    for m in read_stage(prepare_stage(root, clip="apose"), result.time):
+        truth |= silhouette(m.points, m.triangles, result.camera)
+    return result, open_body, truth
+
+
+def test_the_detector_finds_keypoints_mask_and_face_on_a_render(rendered_person):
+    result, body, truth = rendered_person
+    obs = observe(result.frames[0])
+    assert obs.sources == {"keypoints": "mediapipe", "mask": "mediapipe+grabcut", "face": "mediapipe"}
+    assert mask_iou(obs.mask, truth) > 0.9
+    assert obs.face is not None and obs.face.shape == (478, 3)
+    # the detected knees and shoulders sit near the skeleton's joints seen by the same camera
+    names = list(body.joint_names)
+    joints = body.forward(pose=None, dtype=np.float64).joints
+    for ours, theirs in (("calf_l", "left_knee"), ("calf_r", "right_knee"),
+                         ("upperarm_l", "left_shoulder"), ("upperarm_r", "right_shoulder")):
+        projected = result.camera.project(joints[names.index(ours)][None])[0]
+        assert np.linalg.norm(obs.keypoints[BODY_25.index(theirs), :2] - projected) < 20, theirs
+
+
+def test_detect_command_writes_its_files_and_refuses_empty_photos(rendered_person, tmp_path, capsys):
+    result, _, _ = rendered_person
+    out = tmp_path / "det"
+    assert main(["detect", str(result.frames[0]), "--out", str(out)]) == 0
+    assert {p.name for p in out.iterdir()} == {"keypoints.json", "mask.png", "face.json", "overlay.png",
+                                               "observation.json"}
+    again = read_keypoints(out / "keypoints.json")  # the output reads back as --keypoints
+    assert len(again) == 1
+    blank = _write(tmp_path / "blank.png", np.full((300, 300, 3), 0.5, np.float32))
+    assert main(["detect", str(blank), "--out", str(tmp_path / "none")]) == 1
+    assert "no person found" in capsys.readouterr().err
+    assert not (tmp_path / "none").exists()
+    with pytest.raises(NoPersonError):
+        observe(blank)
