@@ -1,0 +1,323 @@
+"""SMPLify-style body fit to 2-D keypoints: camera and torso first, then pose and shape.
+
+One pure solver over arrays, :func:`fit_body_keypoints`, with analytic
+Jacobians (no finite differences): every joint's rotation is updated by a
+local increment ``R ← R exp([δ]×)``, so a carried point ``p`` moves by
+``-[(p − T_j)]× W_j δ``; shape moves the rest joints and surface offsets
+linearly; the pinhole projection is differentiated in closed form. The
+objective is SMPLify's: a robust Geman–McClure keypoint term (by iteratively
+reweighted Gauss–Newton, damped as Levenberg–Marquardt), a pose prior on the
+joint rotations and a shape prior on the coefficients.
+
+Camera: OpenCV's convention (x right, y down, z forward) at the origin; the
+body's world (Y up, facing +Z) is turned into it by ``C = diag(1, −1, −1)``,
+which is the reported extrinsic rotation, so the avatar's ``photo`` clip keeps
+an upright world.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..capture.keypoints import BODY_25
+from ..errors import InputError
+from ..models import BodyModel
+from .correspondence import keypoint_map
+
+log = logging.getLogger(__name__)
+
+__all__ = ["BodyFit", "fit_body_keypoints", "default_focal", "CAMERA_FROM_WORLD", "FIT_JOINTS"]
+
+#: World (Y up, facing +Z) → camera (y down, z forward): the person faces the camera.
+CAMERA_FROM_WORLD = np.diag([1.0, -1.0, -1.0])
+#: Joints the fit rotates (the rest keep the rig's rest pose); first the global one.
+FIT_JOINTS = ("Root", "spine_01", "spine_02", "spine_03", "neck_01", "head", "clavicle_l", "clavicle_r",
+              "upperarm_l", "upperarm_r", "lowerarm_l", "lowerarm_r", "thigh_l", "thigh_r", "calf_l", "calf_r",
+              "foot_l", "foot_r")
+#: Shape coefficients fitted (the leading ones carry nearly all the variance).
+FIT_SHAPE = 10
+#: Prior weights, pixels per radian of joint rotation and per σ of shape (how much of a keypoint
+#: error each is worth), and the Geman–McClure scale as a fraction of the image height.
+POSE_PRIOR_PX, SHAPE_PRIOR_PX, ROBUST_SCALE = 40.0, 25.0, 0.05
+TORSO = ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "neck", "mid_hip")
+
+
+def default_focal(width: int, height: int) -> float:
+    """The documented default focal length, pixels: a 50 mm lens on a 35 mm frame's long side."""
+    return 50.0 / 36.0 * max(width, height)
+
+
+@dataclass
+class BodyFit:
+    """The fitted body and camera.
+
+    Attributes:
+        shape: ``(num_shape,)`` coefficients; pose: ``(J, 3)`` axis-angle, the root
+            in the avatar's upright world; translation: ``(3,)`` camera frame, metres.
+        camera: OpenCV ``K (3, 3)``, ``R (3, 3)``, ``t (3,)``, ``width``, ``height``.
+        residual_px: per-keypoint reprojection error (NaN where unseen).
+        iterations, seconds, warnings: as it says.
+    """
+
+    shape: np.ndarray
+    pose: np.ndarray
+    translation: np.ndarray
+    camera: dict
+    residual_px: np.ndarray
+    iterations: int = 0
+    seconds: float = 0.0
+    warnings: list[str] = field(default_factory=list)
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """``(..., 3)`` → ``(..., 3, 3)`` cross-product matrices."""
+    z = np.zeros(v.shape[:-1])
+    return np.stack([z, -v[..., 2], v[..., 1], v[..., 2], z, -v[..., 0], -v[..., 1], v[..., 0], z],
+                    -1).reshape(*v.shape[:-1], 3, 3)
+
+
+class _Problem:
+    """Forward kinematics of the keypoints and their Jacobians for one model."""
+
+    def __init__(self, model: BodyModel):
+        self.model = model
+        self.parents = np.asarray(model.parents)
+        self.names = list(model.joint_names)
+        missing = [j for j in FIT_JOINTS if j not in self.names]
+        self.active = [self.names.index(j) for j in FIT_JOINTS if j in self.names]
+        if missing and "Root" in missing:
+            self.active = [0] + self.active
+        self.k = min(FIT_SHAPE, model.num_shape)
+        d = model.data
+        self.joint_template = model.joint_template
+        reg = d.joint_regressor
+        self.joint_dirs = np.stack([np.asarray(reg @ d.shapedirs[:, :, k]) for k in range(self.k)], -1)  # (J,3,K)
+        self.kmap = keypoint_map(model)
+        self.template = d.template[: model.num_vertices].astype(np.float64)
+        self.vdirs = d.shapedirs[: model.num_vertices, :, : self.k].astype(np.float64)
+        self.descendants = self._descendants()
+
+    def _descendants(self) -> np.ndarray:
+        n = len(self.parents)
+        anc = np.zeros((n, n), dtype=bool)  # anc[i, j]: j is i or an ancestor of i
+        for i in range(n):
+            j = i
+            while j >= 0:
+                anc[i, j] = True
+                j = self.parents[j]
+        return anc
+
+    def rest(self, beta: np.ndarray):
+        joints = self.joint_template + self.joint_dirs @ beta
+        return joints
+
+    def keypoints(self, rot: np.ndarray, beta: np.ndarray, t: np.ndarray, want_jac: bool):
+        """Posed keypoints ``(25, 3)`` (camera frame) and Jacobians wrt local rotations, shape, translation."""
+        parents, n = self.parents, len(self.parents)
+        jr = self.rest(beta)
+        world_r = np.empty((n, 3, 3))
+        world_t = np.empty((n, 3))
+        d_t = np.zeros((n, 3, self.k))  # d world_t / d beta
+        for j in range(n):
+            p = parents[j]
+            if p < 0:
+                world_r[j], world_t[j] = rot[j], jr[j]
+                d_t[j] = self.joint_dirs[j]
+            else:
+                world_r[j] = world_r[p] @ rot[j]
+                world_t[j] = world_t[p] + world_r[p] @ (jr[j] - jr[p])
+                d_t[j] = d_t[p] + world_r[p] @ (self.joint_dirs[j] - self.joint_dirs[p])
+        km = self.kmap
+        pts = np.zeros((25, 3))
+        terms = []  # (keypoint, joint, offset, d offset/d beta, weight)
+        for i in range(25):
+            if km.mid[i, 0] >= 0:
+                for j in km.mid[i]:
+                    terms.append((i, int(j), np.zeros(3), np.zeros((3, self.k)), 0.5))
+            elif km.joint[i] >= 0:
+                j = int(km.joint[i])
+                if km.vertex[i] >= 0:
+                    v = int(km.vertex[i])
+                    off = self.template[v] + self.vdirs[v] @ beta - jr[j]
+                    doff = self.vdirs[v] - self.joint_dirs[j]
+                else:
+                    off, doff = np.zeros(3), np.zeros((3, self.k))
+                terms.append((i, j, off, doff, 1.0))
+        modelled = np.zeros(25, dtype=bool)
+        for i, j, off, _, w in terms:
+            pts[i] += w * (world_t[j] + world_r[j] @ off)
+            modelled[i] = True
+        pts += t
+        if not want_jac:
+            return pts, modelled, None
+        na = len(self.active)
+        jac = np.zeros((25, 3, 3 * na + self.k + 3))
+        for i, j, off, doff, w in terms:
+            p = world_t[j] + world_r[j] @ off
+            for a, ja in enumerate(self.active):
+                if self.descendants[j, ja]:
+                    jac[i, :, 3 * a: 3 * a + 3] += w * (-_skew(p - world_t[ja]) @ world_r[ja])
+            jac[i, :, 3 * na: 3 * na + self.k] += w * (d_t[j] + world_r[j] @ doff)
+        jac[:, :, -3:] = np.eye(3)
+        return pts, modelled, jac
+
+
+def _project(pts: np.ndarray, f: float, c: np.ndarray, jac: np.ndarray | None):
+    z = np.maximum(pts[:, 2:3], 1e-6)
+    uv = f * pts[:, :2] / z + c
+    if jac is None:
+        return uv, None
+    dproj = np.zeros((len(pts), 2, 3))
+    dproj[:, 0, 0] = f / z[:, 0]
+    dproj[:, 1, 1] = f / z[:, 0]
+    dproj[:, 0, 2] = -f * pts[:, 0] / z[:, 0] ** 2
+    dproj[:, 1, 2] = -f * pts[:, 1] / z[:, 0] ** 2
+    return uv, np.einsum("kij,kjp->kip", dproj, jac)
+
+
+def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, height: int, *,
+                       focal_px: float | None = None, iterations: int = 40,
+                       shape_init: np.ndarray | None = None) -> BodyFit:
+    """Fit ``model`` to BODY_25 ``keypoints (25, 3)`` (pixels, confidence) seen by a pinhole camera.
+
+    Stage 1 turns and places the rest body so its torso meets the torso
+    keypoints; stage 2 frees the joints of :data:`FIT_JOINTS` and the first
+    :data:`FIT_SHAPE` shape coefficients.
+
+    Raises:
+        InputError: fewer than four torso keypoints are seen.
+    """
+    t0 = time.perf_counter()
+    prob = _Problem(model)
+    f = float(focal_px or default_focal(width, height))
+    c = np.array([width / 2.0, height / 2.0])
+    kp = np.asarray(keypoints, dtype=np.float64)
+    conf = np.clip(kp[:, 2], 0, 1)
+    torso = np.array([BODY_25.index(n) for n in TORSO])
+    if (conf[torso] > 0.2).sum() < 4:
+        raise InputError("too few torso keypoints (shoulders, hips) are seen to place the body; "
+                         "the person must face the camera with the torso in frame")
+    n = len(prob.parents)
+    rot = np.tile(np.eye(3), (n, 1, 1))
+    rot[0] = CAMERA_FROM_WORLD
+    beta = np.zeros(prob.k) if shape_init is None else np.asarray(shape_init, dtype=np.float64)[: prob.k].copy()
+    # initial depth from the torso's size: model neck-to-hips length against the image's
+    pts0, modelled, _ = prob.keypoints(rot, beta, np.zeros(3), False)
+    neck, hip = BODY_25.index("neck"), BODY_25.index("mid_hip")
+    l3 = np.linalg.norm(pts0[neck] - pts0[hip])
+    l2 = max(np.linalg.norm(kp[neck, :2] - kp[hip, :2]), 1.0)
+    z = f * l3 / l2
+    anchor = kp[hip, :2] if conf[hip] > 0 else kp[torso[conf[torso] > 0], :2].mean(axis=0)
+    t = np.array([(anchor[0] - c[0]) * z / f, (anchor[1] - c[1]) * z / f, z]) - pts0[hip] * [1, 1, 0]
+    t[2] = z - pts0[hip, 2]
+    sigma = ROBUST_SCALE * height
+    na = len(prob.active)
+    total_iter = 0
+    warnings: list[str] = []
+
+    def step(free_pose: bool, free_shape: bool, mask_kp: np.ndarray, lam: float):
+        nonlocal rot, beta, t
+        pts, modelled, jac = prob.keypoints(rot, beta, t, True)
+        uv, juv = _project(pts, f, c, jac)
+        use = mask_kp & modelled & (conf > 0)
+        e = uv - kp[:, :2]
+        e2 = (e ** 2).sum(axis=1)
+        w = conf * sigma ** 4 / (e2 + sigma ** 2) ** 2  # Geman–McClure IRLS weights
+        rows_r = [np.sqrt(w[use])[:, None] * e[use]]
+        rows_j = [np.sqrt(w[use])[:, None, None] * juv[use]]
+        r = np.concatenate([x.ravel() for x in rows_r])
+        jm = np.concatenate([x.reshape(-1, juv.shape[-1]) for x in rows_j])
+        cols = np.zeros(juv.shape[-1], dtype=bool)
+        cols[:3] = True  # the global rotation
+        cols[-3:] = True  # translation
+        if free_pose:
+            cols[3: 3 * na] = True
+        if free_shape:
+            cols[3 * na: 3 * na + prob.k] = True
+        # priors: rotations of the body's joints (not the global one) and the shape
+        prior_r, prior_j = [], []
+        if free_pose:
+            for a, j in enumerate(prob.active[1:], start=1):
+                rv = Rotation.from_matrix(rot[j]).as_rotvec()
+                prior_r.append(POSE_PRIOR_PX * rv)
+                row = np.zeros((3, juv.shape[-1]))
+                row[:, 3 * a: 3 * a + 3] = POSE_PRIOR_PX * np.eye(3)
+                prior_j.append(row)
+        if free_shape:
+            prior_r.append(SHAPE_PRIOR_PX * beta)
+            row = np.zeros((prob.k, juv.shape[-1]))
+            row[:, 3 * na: 3 * na + prob.k] = SHAPE_PRIOR_PX * np.eye(prob.k)
+            prior_j.append(row)
+        if prior_r:
+            r = np.concatenate([r, np.concatenate(prior_r)])
+            jm = np.vstack([jm, np.vstack(prior_j)])
+        jm = jm[:, cols]
+        h = jm.T @ jm
+        g = jm.T @ r
+        delta = np.zeros(juv.shape[-1])
+        delta[cols] = -np.linalg.solve(h + lam * np.diag(np.diag(h) + 1e-9), g)
+        cost = float(r @ r)
+        return delta, cost
+
+    def apply(delta):
+        nonlocal rot, beta, t
+        new_rot = rot.copy()
+        for a, j in enumerate(prob.active):
+            new_rot[j] = rot[j] @ Rotation.from_rotvec(delta[3 * a: 3 * a + 3]).as_matrix()
+        return new_rot, beta + delta[3 * na: 3 * na + prob.k], t + delta[-3:]
+
+    def cost_of(r_, b_, t_, free_pose, free_shape, mask_kp):
+        pts, modelled, _ = prob.keypoints(r_, b_, t_, False)
+        uv, _ = _project(pts, f, c, None)
+        use = mask_kp & modelled & (conf > 0)
+        e2 = ((uv - kp[:, :2]) ** 2).sum(axis=1)[use]
+        cost = float((conf[use] * e2 * sigma ** 2 / (e2 + sigma ** 2)).sum())
+        if free_pose:
+            cost += sum(float((POSE_PRIOR_PX * Rotation.from_matrix(r_[j]).as_rotvec()) @
+                              (POSE_PRIOR_PX * Rotation.from_matrix(r_[j]).as_rotvec())) for j in prob.active[1:])
+        if free_shape:
+            cost += float((SHAPE_PRIOR_PX * b_) @ (SHAPE_PRIOR_PX * b_))
+        return cost
+
+    torso_mask = np.zeros(25, dtype=bool)
+    torso_mask[torso] = True
+    for stage, (free_pose, free_shape, mask_kp, count) in enumerate(
+            ((False, False, torso_mask, 15), (True, True, np.ones(25, dtype=bool), iterations))):
+        lam = 1e-3
+        current = cost_of(rot, beta, t, free_pose, free_shape, mask_kp)
+        for _ in range(count):
+            delta, _ = step(free_pose, free_shape, mask_kp, lam)
+            r_new, b_new, t_new = apply(delta)
+            new_cost = cost_of(r_new, b_new, t_new, free_pose, free_shape, mask_kp)
+            total_iter += 1
+            if new_cost < current:
+                rot, beta, t = r_new, b_new, t_new
+                lam = max(lam / 3, 1e-7)
+                if current - new_cost < 1e-6 * current:
+                    current = new_cost
+                    break
+                current = new_cost
+            else:
+                lam *= 4
+                if lam > 1e6:
+                    break
+        del stage
+    pts, modelled, _ = prob.keypoints(rot, beta, t, False)
+    uv, _ = _project(pts, f, c, None)
+    residual = np.where((conf > 0) & modelled, np.linalg.norm(uv - kp[:, :2], axis=1), np.nan)
+    pose = np.stack([Rotation.from_matrix(r).as_rotvec() for r in rot])
+    pose[0] = Rotation.from_matrix(CAMERA_FROM_WORLD.T @ rot[0]).as_rotvec()  # the upright world's root
+    shape = np.zeros(model.num_shape)
+    shape[: prob.k] = beta
+    # the avatar stands in its upright world with the fitted pose and no translation; the root
+    # joint rotates about its rest position J0, so the camera's translation absorbs (I - C) J0
+    root_rest = prob.rest(beta)[0]
+    t_ext = t + (np.eye(3) - CAMERA_FROM_WORLD) @ root_rest
+    camera = {"K": [[f, 0, c[0]], [0, f, c[1]], [0, 0, 1]], "R": CAMERA_FROM_WORLD.tolist(),
+              "t": t_ext.tolist(), "width": int(width), "height": int(height)}
+    return BodyFit(shape, pose, t, camera, residual, total_iter, time.perf_counter() - t0, warnings)

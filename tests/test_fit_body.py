@@ -1,0 +1,90 @@
+"""The keypoint body fit: analytic Jacobians against finite differences, recovery of synthetic poses."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from fiton_usd.capture.keypoints import BODY_25
+from fiton_usd.errors import InputError
+from fiton_usd.fit.body import CAMERA_FROM_WORLD, FIT_JOINTS, _Problem, _project, default_focal, fit_body_keypoints
+
+
+@pytest.fixture(scope="module")
+def problem(open_body):
+    return _Problem(open_body)
+
+
+def _random_state(model, rng, pose_scale=0.2):
+    beta = rng.uniform(-1, 1, 10)
+    rot = np.tile(np.eye(3), (model.num_joints, 1, 1))
+    for j in FIT_JOINTS[1:]:
+        rot[list(model.joint_names).index(j)] = Rotation.from_rotvec(rng.normal(0, pose_scale, 3)).as_matrix()
+    rot[0] = CAMERA_FROM_WORLD @ Rotation.from_euler("y", rng.uniform(-20, 20), degrees=True).as_matrix()
+    return rot, beta, np.array([rng.uniform(-0.2, 0.2), 0.9, 3.2])
+
+
+def test_keypoint_jacobians_match_finite_differences(problem, open_body):
+    rng = np.random.default_rng(0)
+    rot, beta, t = _random_state(open_body, rng)
+    pts, modelled, jac = problem.keypoints(rot, beta, t, True)
+    f, c = 700.0, np.array([256.0, 256.0])
+    _, juv = _project(pts, f, c, jac)
+    eps = 1e-6
+    na = len(problem.active)
+    for col in (0, 4, 3 * (na - 1) + 2, 3 * na, 3 * na + 5, 3 * na + problem.k + 1):
+        r2, b2, t2 = rot.copy(), beta.copy(), t.copy()
+        if col < 3 * na:
+            a, axis = divmod(col, 3)
+            j = problem.active[a]
+            r2[j] = rot[j] @ Rotation.from_rotvec(eps * np.eye(3)[axis]).as_matrix()
+        elif col < 3 * na + problem.k:
+            b2[col - 3 * na] += eps
+        else:
+            t2[col - 3 * na - problem.k] += eps
+        moved, _, _ = problem.keypoints(r2, b2, t2, False)
+        numeric = (_project(moved, f, c, None)[0] - _project(pts, f, c, None)[0]) / eps
+        np.testing.assert_allclose(juv[modelled, :, col], numeric[modelled], atol=1e-3, rtol=1e-4)
+
+
+def test_fit_recovers_synthetic_keypoints(problem, open_body):
+    rng = np.random.default_rng(5)
+    w = h = 512
+    f, c = default_focal(w, h), np.array([w / 2, h / 2])
+    for _ in range(3):
+        rot, beta, t = _random_state(open_body, rng, pose_scale=0.15)
+        pts, modelled, _ = problem.keypoints(rot, beta, t, False)
+        uv, _ = _project(pts, f, c, None)
+        fit = fit_body_keypoints(open_body, np.c_[uv, modelled.astype(float)], w, h)
+        assert np.nanmedian(fit.residual_px) < 5.0
+        assert fit.seconds < 5.0
+        # the body faces the way it faced: the fitted shoulders keep their left/right order
+        left, right = BODY_25.index("left_shoulder"), BODY_25.index("right_shoulder")
+        assert (uv[left, 0] - uv[right, 0]) > 0
+
+
+def test_fit_refuses_without_a_torso(open_body):
+    kp = np.zeros((25, 3))
+    kp[BODY_25.index("nose")] = [100, 100, 0.9]
+    with pytest.raises(InputError, match="torso keypoints"):
+        fit_body_keypoints(open_body, kp, 512, 512)
+
+
+def test_the_reported_camera_reprojects_the_avatar_posed_by_the_fit(problem, open_body):
+    rng = np.random.default_rng(9)
+    w = h = 512
+    rot, beta, t = _random_state(open_body, rng, pose_scale=0.1)
+    pts, modelled, _ = problem.keypoints(rot, beta, t, False)
+    f, c = default_focal(w, h), np.array([w / 2, h / 2])
+    uv, _ = _project(pts, f, c, None)
+    fit = fit_body_keypoints(open_body, np.c_[uv, modelled.astype(float)], w, h)
+    # the avatar in its world (pose from the fit, no translation), through K [R | t]
+    world = open_body.forward(shape=fit.shape, pose=fit.pose, dtype=np.float64).joints
+    names = list(open_body.joint_names)
+    k, r, tt = (np.asarray(fit.camera[key]) for key in ("K", "R", "t"))
+    cam = world @ r.T + tt
+    px = cam @ k.T
+    px = px[:, :2] / px[:, 2:3]
+    knee = px[names.index("calf_l")]
+    assert np.linalg.norm(knee - uv[BODY_25.index("left_knee"), :2]) < 8.0
