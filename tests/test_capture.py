@@ -204,3 +204,24 @@ def test_detect_command_writes_its_files_and_refuses_empty_photos(rendered_perso
     assert not (tmp_path / "none").exists()
     with pytest.raises(NoPersonError):
         observe(blank)
+
+
+def test_build_writes_an_asset_a_fit_report_and_an_overlay(rendered_person, tmp_path, capsys):
+    result, body, truth = rendered_person
+    out = tmp_path / "Pia"
+    assert main(["build", str(result.frames[0]), "--out", str(out)]) == 0
+    report = json.loads((out / "fit.json").read_text())
+    assert report["mask_iou_fitted_silhouette"] > 0.8
+    seen = [v for v in report["residuals_px"].values() if v is not None]
+    assert np.median(seen) < 8.0
+    assert {"K", "R", "t", "width", "height"} <= set(report["camera"])
+    from pxr import Usd
+
+    stage = Usd.Stage.Open(str(out / "Pia.usda"))
+    assert stage.GetDefaultPrim().GetVariantSet("clip").GetVariantSelection() == "photo"
+    assert (out / "overlay.png").is_file()
+    # bad photos exit 2 and write nothing
+    bad = tmp_path / "bad.jpg"
+    bad.write_bytes(b"not a jpeg")
+    assert main(["build", str(bad), "--out", str(tmp_path / "never")]) == 2
+    assert "bad.jpg" in capsys.readouterr().err and not (tmp_path / "never").exists()

@@ -12,7 +12,17 @@ import sys
 
 from .. import __version__
 from ..errors import FitonError
-from . import avatar_cmd, detect_cmd, inspect_cmd, mesh_cmd, models_cmd, package_cmd, render_cmd, validate_cmd
+from . import (
+    avatar_cmd,
+    build_cmd,
+    detect_cmd,
+    inspect_cmd,
+    mesh_cmd,
+    models_cmd,
+    package_cmd,
+    render_cmd,
+    validate_cmd,
+)
 
 log = logging.getLogger(__name__)
 
@@ -20,7 +30,7 @@ log = logging.getLogger(__name__)
 COMMANDS = {"models": models_cmd, "mesh": mesh_cmd, "avatar": avatar_cmd,
             "validate": validate_cmd, "render": render_cmd,
             "inspect": inspect_cmd, "package": package_cmd,
-            "detect": detect_cmd}
+            "detect": detect_cmd, "build": build_cmd}
 
 
 def build_parser() -> argparse.ArgumentParser:

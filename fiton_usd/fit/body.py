@@ -44,6 +44,8 @@ FIT_SHAPE = 10
 #: Prior weights, pixels per radian of joint rotation and per σ of shape (how much of a keypoint
 #: error each is worth), and the Geman–McClure scale as a fraction of the image height.
 POSE_PRIOR_PX, SHAPE_PRIOR_PX, ROBUST_SCALE = 40.0, 25.0, 0.05
+#: Weight of a known height: pixels per metre of height error (1 cm costs like 5 px).
+HEIGHT_PX_PER_M = 500.0
 TORSO = ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "neck", "mid_hip")
 
 
@@ -182,7 +184,7 @@ def _project(pts: np.ndarray, f: float, c: np.ndarray, jac: np.ndarray | None):
 
 def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, height: int, *,
                        focal_px: float | None = None, iterations: int = 40,
-                       shape_init: np.ndarray | None = None) -> BodyFit:
+                       shape_init: np.ndarray | None = None, height_m: float | None = None) -> BodyFit:
     """Fit ``model`` to BODY_25 ``keypoints (25, 3)`` (pixels, confidence) seen by a pinhole camera.
 
     Stage 1 turns and places the rest body so its torso meets the torso
@@ -217,6 +219,10 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
     t[2] = z - pts0[hip, 2]
     sigma = ROBUST_SCALE * height
     na = len(prob.active)
+    # the rest height is linear in the shape: crown vertex minus sole vertex
+    crown, sole = int(np.argmax(prob.template[:, 1])), int(np.argmin(prob.template[:, 1]))
+    rest_height = float(prob.template[crown, 1] - prob.template[sole, 1])
+    crown_sole = prob.vdirs[crown, 1] - prob.vdirs[sole, 1]
     total_iter = 0
     warnings: list[str] = []
 
@@ -253,6 +259,11 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
             row = np.zeros((prob.k, juv.shape[-1]))
             row[:, 3 * na: 3 * na + prob.k] = SHAPE_PRIOR_PX * np.eye(prob.k)
             prior_j.append(row)
+        if free_shape and height_m is not None:
+            prior_r.append(np.array([HEIGHT_PX_PER_M * (crown_sole @ beta + rest_height - height_m)]))
+            row = np.zeros((1, juv.shape[-1]))
+            row[0, 3 * na: 3 * na + prob.k] = HEIGHT_PX_PER_M * crown_sole
+            prior_j.append(row)
         if prior_r:
             r = np.concatenate([r, np.concatenate(prior_r)])
             jm = np.vstack([jm, np.vstack(prior_j)])
@@ -282,6 +293,8 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
                               (POSE_PRIOR_PX * Rotation.from_matrix(r_[j]).as_rotvec())) for j in prob.active[1:])
         if free_shape:
             cost += float((SHAPE_PRIOR_PX * b_) @ (SHAPE_PRIOR_PX * b_))
+        if free_shape and height_m is not None:
+            cost += float(HEIGHT_PX_PER_M * (crown_sole @ b_ + rest_height - height_m)) ** 2
         return cost
 
     torso_mask = np.zeros(25, dtype=bool)

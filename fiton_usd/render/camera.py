@@ -58,6 +58,20 @@ class Camera:
         k = np.array([[f, 0.0, self.width / 2], [0.0, f, self.height / 2], [0.0, 0.0, 1.0]])
         return {"K": k, "R": r, "t": t, "width": self.width, "height": self.height}
 
+    @classmethod
+    def from_opencv(cls, k, r, t, width: int, height: int) -> Camera:
+        """The camera of OpenCV intrinsics ``K`` and extrinsics ``R``, ``t`` (world → camera).
+
+        Only a centred principal point and square pixels are representable.
+        """
+        k, r, t = (np.asarray(a, dtype=np.float64) for a in (k, r, t))
+        flip = np.diag([-1.0, -1.0, 1.0])
+        world_to_cam = np.eye(4)
+        world_to_cam[:3, :3] = flip @ r
+        world_to_cam[:3, 3] = flip @ t
+        fov = float(np.degrees(2 * np.arctan(0.5 * width / k[0, 0])))
+        return cls(np.linalg.inv(world_to_cam), fov, int(width), int(height))
+
     def project(self, points: np.ndarray) -> np.ndarray:
         """Pixel coordinates ``(N, 2)`` (x right, y down, pixel centres at +0.5) of world points."""
         cv = self.opencv()

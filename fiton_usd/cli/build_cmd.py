@@ -1,0 +1,121 @@
+"""``fiton build``: one photo to an avatar asset, a fit report and an overlay.
+
+Capture (keypoints, mask, face), the SMPLify-style keypoint fit, the avatar
+(with a ``photo`` clip posing it as in the photo), ``fit.json`` (parameters, the
+OpenCV camera that reprojects the ``photo`` clip onto the photo, residuals,
+timings, warnings) and ``overlay.png`` (keypoints, mask, fitted silhouette,
+face landmarks). Silhouette refinement, the face fit and the face texture
+arrive later (issue 5 is open).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import re
+import time
+from pathlib import Path
+
+from ..errors import InputError
+from ._args import subcommand
+
+log = logging.getLogger(__name__)
+
+HELP = "build an avatar asset from one photo: detect, fit, write the stage, fit.json and an overlay"
+
+
+def _height(text: str) -> float:
+    m = re.fullmatch(r"([0-9.]+)\s*(m|cm)", text.strip())
+    if not m:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a height; give metres or centimetres, e.g. 1.72m")
+    value = float(m.group(1)) / (100.0 if m.group(2) == "cm" else 1.0)
+    if not 0.5 <= value <= 2.6:
+        raise argparse.ArgumentTypeError(f"height {text!r} is outside 0.5-2.6 m")
+    return value
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = subcommand(sub, "build", HELP)
+    p.add_argument("photo", metavar="PHOTO", help="a photo of one standing person, facing the camera")
+    p.add_argument("--out", required=True, help="asset folder (NAME/ → NAME.usda)")
+    p.add_argument("--name", help="asset name (default: the folder's name)")
+    p.add_argument("--height", type=_height, metavar="1.72m", help="the person's known height")
+    p.add_argument("--model", default="open-body", help="body model name or official model file")
+    p.add_argument("--head", metavar="MODEL", help="stitch a separate head (open-head or a FLAME file)")
+    p.add_argument("--keypoints", metavar="FILE", help="OpenPose or COCO keypoint JSON instead of the detector")
+    p.add_argument("--mask", metavar="FILE", help="person mask image instead of the detector's")
+    p.add_argument("--person", type=int, help="which person of a --keypoints file (default: the largest)")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .._atomic import atomic_write_text
+    from ..assemble import Clip, assemble_avatar, body_avatar
+    from ..capture import observe
+    from ..capture.keypoints import BODY_25
+    from ..capture.overlay import draw_overlay
+    from ..fit import fit_body_keypoints
+    from ..imageio import write_image
+    from ..models import BodyModel, HeadModel, load
+    from ..render.camera import Camera
+    from ..render.raster import silhouette
+    from ..usd import write_avatar
+
+    out = Path(args.out)
+    name = args.name or out.name
+    timings = {}
+    t0 = time.perf_counter()
+    model = load(args.model)
+    if not isinstance(model, BodyModel):
+        raise InputError(f"--model {args.model!r} is a {model.kind} model; give a body model")
+    head = load(args.head) if args.head else None
+    if head is not None and not isinstance(head, HeadModel):
+        raise InputError(f"--head {args.head!r} is a {head.kind} model; give a head model")
+    obs = observe(args.photo, keypoints=args.keypoints, mask=args.mask, person=args.person)
+    timings["capture_s"] = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    fit = fit_body_keypoints(model, obs.keypoints, obs.photo.width, obs.photo.height,
+                             focal_px=obs.photo.focal_px, height_m=args.height)
+    timings["fit_s"] = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    if head is None:
+        avatar = body_avatar(model, name=name, shape=fit.shape, source=str(args.photo))
+    else:
+        avatar = assemble_avatar(model, head, name=name, shape=fit.shape)
+        avatar.record["source"] = str(args.photo)
+    pose = np.zeros((len(avatar.joint_names), 3))
+    pose[: model.num_joints] = fit.pose
+    avatar.clips["photo"] = Clip("photo", np.array([1.0]), pose[None], np.zeros((1, 3)))
+    avatar.default_clip = "photo"
+    root = write_avatar(avatar, out)
+    timings["assemble_and_write_s"] = time.perf_counter() - t2
+    # the overlay: the avatar posed by the photo clip, through the reported camera
+    cam = Camera.from_opencv(fit.camera["K"], fit.camera["R"], fit.camera["t"], obs.photo.width, obs.photo.height)
+    posed = model.forward(shape=fit.shape, pose=fit.pose, dtype=np.float64).vertices
+    fitted = silhouette(posed, model.faces, cam)
+    overlay = draw_overlay(obs.photo.pixels, obs.keypoints, obs.mask, obs.face, silhouette=fitted)
+    write_image(out / "overlay.png", overlay)
+    from ..capture.masks import mask_iou
+
+    timings["total_s"] = time.perf_counter() - t0
+    report = {
+        "photo": str(args.photo), "asset": str(root), "model": model.name,
+        "parameters": {"shape": fit.shape.tolist(), "pose_axis_angle": fit.pose.tolist(),
+                       "clip": "photo", "joint_names": list(model.joint_names)},
+        "camera": {"convention": "OpenCV: x right, y down, z forward; x_cam = R x_world + t",
+                   **fit.camera},
+        "residuals_px": {n: (None if np.isnan(v) else round(float(v), 3)) for n, v in zip(BODY_25, fit.residual_px,
+                                                                                         strict=True)},
+        "mask_iou_fitted_silhouette": None if obs.mask is None else mask_iou(fitted, obs.mask),
+        "sources": obs.sources, "detection": obs.figures, "timings": timings,
+        "warnings": obs.warnings + fit.warnings, "iterations": fit.iterations,
+    }
+    atomic_write_text(out / "fit.json", json.dumps(report, indent=2) + "\n")
+    for w in report["warnings"]:
+        print(f"warning: {w}")
+    print(f"wrote {root}, fit.json, overlay.png: median keypoint error "
+          f"{np.nanmedian(fit.residual_px):.1f} px, {timings['total_s']:.1f} s")
+    return 0
