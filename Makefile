@@ -37,6 +37,7 @@ bench: setup
 
 eval: setup
 	$(BIN)/python tools/eval_models.py
+	$(BIN)/python tools/eval_photo.py --cases 20
 	$(BIN)/python -m pytest -q -m slow -p no:cacheprovider
 
 lint: setup

@@ -53,6 +53,9 @@ class RenderOptions:
     focus: str = "body"  # "body" frames everything, "head" the top of the figure
     variant: str | None = None  # Mitsuba variant; None picks llvm_ad_rgb or scalar_rgb
     mute: tuple[str, ...] = ()  # build steps (layers) to mute: see the stage before them
+    azimuth_deg: float = 20.0  # camera direction around the figure (0: straight on)
+    elevation_deg: float = 8.0
+    backdrop: tuple | None = None  # linear RGB (top, bottom) behind the figure; None: the studio grey
 
     def check(self) -> None:
         if not (16 <= self.width <= 8192 and 16 <= self.height <= 8192):
@@ -138,9 +141,10 @@ def denoise(rgb: np.ndarray, albedo: np.ndarray, normal: np.ndarray) -> np.ndarr
         np.ascontiguousarray(normal, dtype=np.float32), hdr=True))
 
 
-def _backdrop(h: int, w: int) -> np.ndarray:
+def _backdrop(h: int, w: int, colours=None) -> np.ndarray:
+    top, bottom = (np.asarray(c, dtype=np.float64) for c in (colours or _BACKDROP))
     t = np.linspace(0.0, 1.0, h)[:, None, None]
-    return (_BACKDROP[0] * (1 - t) + _BACKDROP[1] * t) * np.ones((1, w, 1))
+    return (top * (1 - t) + bottom * t) * np.ones((1, w, 1))
 
 
 def render_frames(mi, scene, cameras: list[Camera], *, spp: int, aovs: bool,
@@ -201,7 +205,8 @@ def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions |
         view_lo, hi_view = top.min(axis=0), top.max(axis=0)
     else:
         hi_view = hi
-    camera = frame_bounds(view_lo, hi_view, width=options.width, height=options.height, fov_deg=options.fov_deg)
+    camera = frame_bounds(view_lo, hi_view, width=options.width, height=options.height, fov_deg=options.fov_deg,
+                          azimuth_deg=options.azimuth_deg, elevation_deg=options.elevation_deg)
     scene = mi.load_dict(mitsuba_scene(mi, meshes, camera, spp=options.spp,
                                        ground=options.ground and not options.transparent,
                                        aovs=options.denoise))
@@ -212,7 +217,7 @@ def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions |
     out_dir.mkdir(parents=True, exist_ok=True)
     name = name or Path(path).stem
     frames, exrs, seconds, alphas, shown = [], [], [], [], []
-    backdrop = _backdrop(options.height, options.width)
+    backdrop = _backdrop(options.height, options.width, options.backdrop)
     for k, (rgba, albedo, normal, sec) in enumerate(
             render_frames(mi, scene, cameras, spp=options.spp, aovs=options.denoise, progress=progress)):
         rgb, alpha = rgba[..., :3], rgba[..., 3:4]
