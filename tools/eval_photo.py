@@ -6,7 +6,8 @@ of our broad PCA), mild random poses, varied skin tones, backdrops and camera
 angles, rendered by our own renderer; each is run through capture and the body
 fit and scored against its truth:
 
-- PVE-T: mean vertex error of the T-posed bodies after translation alignment (mm);
+- PVE-T: mean vertex error of the T-posed bodies after translation alignment (mm),
+  and PVE-T-SC, the same after scale correction (SSP-3D's measure);
 - MPJPE / PA-MPJPE: posed-joint errors in the camera frame after pelvis
   alignment / after a Procrustes similarity (mm);
 - height error of the rest bodies (mm); mask IoU of the detected mask against
@@ -46,6 +47,7 @@ from fiton_usd.render.raster import silhouette  # noqa: E402
 from fiton_usd.render.render import contact_sheet  # noqa: E402
 from fiton_usd.usd import write_avatar  # noqa: E402
 
+SILHOUETTE = True
 TONES = ((0.93, 0.78, 0.68), (0.85, 0.66, 0.55), (0.76, 0.57, 0.45), (0.60, 0.42, 0.31), (0.42, 0.28, 0.20))
 
 
@@ -87,7 +89,8 @@ def score(body, case: dict, prob: _Problem) -> tuple[dict, np.ndarray]:
     cv = result.camera.opencv()
     obs = observe(result.frames[0])
     f = cv["K"][0, 0]
-    fit = fit_body_keypoints(body, obs.keypoints, cv["width"], cv["height"], focal_px=f)
+    fit = fit_body_keypoints(body, obs.keypoints, cv["width"], cv["height"], focal_px=f,
+                             mask=obs.mask if SILHOUETTE else None)
     names = list(body.joint_names)
     true_posed = body.forward(shape=case["beta"], pose=case["pose"], dtype=np.float64)
     fit_posed = body.forward(shape=fit.shape, pose=fit.pose, dtype=np.float64)
@@ -102,7 +105,10 @@ def score(body, case: dict, prob: _Problem) -> tuple[dict, np.ndarray]:
         shape=case["beta"], dtype=np.float64).joints, T_POSE_DEG), dtype=np.float64).vertices
     tpose_fit = body.forward(shape=fit.shape, pose=arm_pose(names, body.forward(
         shape=fit.shape, dtype=np.float64).joints, T_POSE_DEG), dtype=np.float64).vertices
-    pve = np.linalg.norm((tpose_fit - tpose_fit.mean(0)) - (tpose_true - tpose_true.mean(0)), axis=1)
+    a, b = tpose_fit - tpose_fit.mean(0), tpose_true - tpose_true.mean(0)
+    pve = np.linalg.norm(a - b, axis=1)
+    # scale-corrected as SSP-3D's PVE-T-SC: one image cannot tell a big person far away from a small one near
+    pve_sc = np.linalg.norm(a * (np.linalg.norm(b) / np.linalg.norm(a)) - b, axis=1)
     heights = [np.ptp(body.forward(shape=s, dtype=np.float64).vertices[:, 1]) for s in (case["beta"], fit.shape)]
     meshes_truth = silhouette(true_posed.vertices, body.faces, result.camera)
     # the detector's keypoints against the true ones (the same correspondence the fit uses)
@@ -115,7 +121,7 @@ def score(body, case: dict, prob: _Problem) -> tuple[dict, np.ndarray]:
     seen = (obs.keypoints[:, 2] > 0.3) & modelled
     kp_err = np.linalg.norm(obs.keypoints[seen, :2] - uv[seen], axis=1)
     figures = {
-        "pve_t_mm": 1000 * pve.mean(), "mpjpe_mm": 1000 * mpjpe.mean(), "pa_mpjpe_mm": 1000 * pa.mean(),
+        "pve_t_mm": 1000 * pve.mean(), "pve_t_sc_mm": 1000 * pve_sc.mean(), "mpjpe_mm": 1000 * mpjpe.mean(), "pa_mpjpe_mm": 1000 * pa.mean(),
         "height_err_mm": 1000 * abs(heights[1] - heights[0]),
         "mask_iou": mask_iou(obs.mask, meshes_truth) if obs.mask is not None else float("nan"),
         "keypoint_err_px": float(np.median(kp_err)) if len(kp_err) else float("nan"),
@@ -154,7 +160,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=11)
     parser.add_argument("--out", type=Path, default=ROOT / "renders" / "eval")
     parser.add_argument("--photos", type=Path, help="a folder of real photos to score as well")
+    parser.add_argument("--no-silhouette", action="store_true", help="keypoints only (no shape refinement)")
     args = parser.parse_args(argv)
+    global SILHOUETTE
+    SILHOUETTE = not args.no_silhouette
     body = models.load("open-body")
     prob = _Problem(body)
     rng = np.random.default_rng(args.seed)

@@ -43,9 +43,14 @@ FIT_JOINTS = ("Root", "spine_01", "spine_02", "spine_03", "neck_01", "head", "cl
 FIT_SHAPE = 10
 #: Prior weights, pixels per radian of joint rotation and per σ of shape (how much of a keypoint
 #: error each is worth), and the Geman–McClure scale as a fraction of the image height.
-POSE_PRIOR_PX, SHAPE_PRIOR_PX, ROBUST_SCALE = 40.0, 25.0, 0.05
+POSE_PRIOR_PX, SHAPE_PRIOR_PX, ROBUST_SCALE = 40.0, 8.0, 0.05
 #: Weight of a known height: pixels per metre of height error (1 cm costs like 5 px).
 HEIGHT_PX_PER_M = 500.0
+#: Silhouette term: outline points sampled from the mask, and the asymmetric weights of body outside
+#: the mask and of mask not covered by the body (clothes make the mask larger than the body).
+SILHOUETTE_SAMPLES, OUTSIDE_WEIGHT, INSIDE_WEIGHT = 400, 1.0, 0.4
+#: The silhouette term counts like this many keypoints (its sums are normalised to it).
+SILHOUETTE_COUNT = 100.0
 TORSO = ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "neck", "mid_hip")
 
 
@@ -118,8 +123,8 @@ class _Problem:
         joints = self.joint_template + self.joint_dirs @ beta
         return joints
 
-    def keypoints(self, rot: np.ndarray, beta: np.ndarray, t: np.ndarray, want_jac: bool):
-        """Posed keypoints ``(25, 3)`` (camera frame) and Jacobians wrt local rotations, shape, translation."""
+    def chain(self, rot: np.ndarray, beta: np.ndarray):
+        """World rotations and positions of the joints, and the positions' derivative wrt the shape."""
         parents, n = self.parents, len(self.parents)
         jr = self.rest(beta)
         world_r = np.empty((n, 3, 3))
@@ -134,6 +139,38 @@ class _Problem:
                 world_r[j] = world_r[p] @ rot[j]
                 world_t[j] = world_t[p] + world_r[p] @ (jr[j] - jr[p])
                 d_t[j] = d_t[p] + world_r[p] @ (self.joint_dirs[j] - self.joint_dirs[p])
+        return jr, world_r, world_t, d_t
+
+    def surface_points(self, rot: np.ndarray, beta: np.ndarray, t: np.ndarray, vertices: np.ndarray,
+                       carriers: np.ndarray, want_jac: bool):
+        """Posed ``vertices`` carried rigidly by ``carriers`` (their dominant joints), camera frame.
+
+        Returns ``(N, 3)`` points and their ``(N, 3, P)`` Jacobian (rotations, shape,
+        translation), or None. The rigid carriage approximates skinning where
+        neighbouring joints share a vertex, which is enough for a silhouette term.
+        """
+        jr, world_r, world_t, d_t = self.chain(rot, beta)
+        rest = self.template[vertices] + self.vdirs[vertices] @ beta
+        off = rest - jr[carriers]
+        wr = world_r[carriers]
+        pts = world_t[carriers] + np.einsum("nij,nj->ni", wr, off) + t
+        if not want_jac:
+            return pts, None
+        na = len(self.active)
+        jac = np.zeros((len(vertices), 3, 3 * na + self.k + 3))
+        rel = pts - t
+        for a, ja in enumerate(self.active):
+            carried = self.descendants[carriers, ja]
+            if carried.any():
+                jac[carried, :, 3 * a: 3 * a + 3] = -_skew(rel[carried] - world_t[ja]) @ world_r[ja]
+        doff = self.vdirs[vertices] - self.joint_dirs[carriers]
+        jac[:, :, 3 * na: 3 * na + self.k] = d_t[carriers] + np.einsum("nij,njk->nik", wr, doff)
+        jac[:, :, -3:] = np.eye(3)
+        return pts, jac
+
+    def keypoints(self, rot: np.ndarray, beta: np.ndarray, t: np.ndarray, want_jac: bool):
+        """Posed keypoints ``(25, 3)`` (camera frame) and Jacobians wrt local rotations, shape, translation."""
+        jr, world_r, world_t, d_t = self.chain(rot, beta)
         km = self.kmap
         pts = np.zeros((25, 3))
         terms = []  # (keypoint, joint, offset, d offset/d beta, weight)
@@ -169,6 +206,75 @@ class _Problem:
         return pts, modelled, jac
 
 
+class _Silhouette:
+    """The silhouette term: sampled body vertices against the person mask, in pixels.
+
+    Two asymmetric parts, both with analytic Jacobians through the rigidly
+    carried vertices: a projected vertex outside the mask costs its distance to
+    the mask (from a distance transform, weight :data:`OUTSIDE_WEIGHT`); a point
+    of the mask's outline costs its distance to the nearest projected vertex
+    (weight :data:`INSIDE_WEIGHT`, lower: the clothed mask may be larger). Both
+    sums are normalised to count like the keypoints.
+    """
+
+    def __init__(self, prob: _Problem, mask: np.ndarray):
+        from scipy import ndimage
+
+        self.prob = prob
+        m = np.asarray(mask, dtype=bool)
+        self.shape = m.shape
+        self.outside = ndimage.distance_transform_edt(~m)
+        self.grad = np.stack(np.gradient(self.outside), -1)  # d/dy, d/dx
+        edge = m & ~ndimage.binary_erosion(m)
+        ys, xs = np.nonzero(edge)
+        step = max(1, len(xs) // SILHOUETTE_SAMPLES)
+        self.outline = np.stack([xs[::step], ys[::step]], -1).astype(np.float64) + 0.5
+        w = prob.model.skin_weights
+        self.vertices = np.arange(0, prob.model.num_vertices, max(1, prob.model.num_vertices // 1500))
+        self.carriers = np.argmax(w[self.vertices], axis=1)
+
+    def _sample(self, img: np.ndarray, uv: np.ndarray) -> np.ndarray:
+        h, w = self.shape
+        x = np.clip(uv[:, 0] - 0.5, 0, w - 1)
+        y = np.clip(uv[:, 1] - 0.5, 0, h - 1)
+        x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
+        x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
+        fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+        img = img.reshape(h, w, -1)
+        top = img[y0, x0] * (1 - fx) + img[y0, x1] * fx
+        bottom = img[y1, x0] * (1 - fx) + img[y1, x1] * fx
+        return top * (1 - fy) + bottom * fy
+
+    def residuals(self, rot, beta, t, f, c):
+        pts, jac = self.prob.surface_points(rot, beta, t, self.vertices, self.carriers, True)
+        uv, juv = _project(pts, f, c, jac)
+        n = len(uv)
+        d = self._sample(self.outside, uv)[:, 0]
+        g = self._sample(self.grad, uv)[:, ::-1]  # (d/dx, d/dy)
+        scale_out = OUTSIDE_WEIGHT * np.sqrt(SILHOUETTE_COUNT / n)
+        r_out = scale_out * d
+        j_out = scale_out * np.einsum("ni,nip->np", g, juv)
+        from scipy.spatial import cKDTree
+
+        _, nearest = cKDTree(uv).query(self.outline)
+        scale_in = INSIDE_WEIGHT * np.sqrt(SILHOUETTE_COUNT / len(self.outline))
+        r_in = scale_in * (uv[nearest] - self.outline)
+        j_in = scale_in * juv[nearest]
+        return (np.concatenate([r_out, r_in.ravel()]),
+                np.vstack([j_out, j_in.reshape(-1, juv.shape[-1])]))
+
+    def cost(self, rot, beta, t, f, c) -> float:
+        pts, _ = self.prob.surface_points(rot, beta, t, self.vertices, self.carriers, False)
+        uv, _ = _project(pts, f, c, None)
+        d = self._sample(self.outside, uv)[:, 0]
+        from scipy.spatial import cKDTree
+
+        dist, _ = cKDTree(uv).query(self.outline)
+        out = (OUTSIDE_WEIGHT ** 2) * (SILHOUETTE_COUNT / len(uv)) * float(d @ d)
+        inside = (INSIDE_WEIGHT ** 2) * (SILHOUETTE_COUNT / len(self.outline)) * float(dist @ dist)
+        return out + inside
+
+
 def _project(pts: np.ndarray, f: float, c: np.ndarray, jac: np.ndarray | None):
     z = np.maximum(pts[:, 2:3], 1e-6)
     uv = f * pts[:, :2] / z + c
@@ -184,7 +290,8 @@ def _project(pts: np.ndarray, f: float, c: np.ndarray, jac: np.ndarray | None):
 
 def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, height: int, *,
                        focal_px: float | None = None, iterations: int = 40,
-                       shape_init: np.ndarray | None = None, height_m: float | None = None) -> BodyFit:
+                       shape_init: np.ndarray | None = None, height_m: float | None = None,
+                       mask: np.ndarray | None = None, silhouette_iterations: int = 20) -> BodyFit:
     """Fit ``model`` to BODY_25 ``keypoints (25, 3)`` (pixels, confidence) seen by a pinhole camera.
 
     Stage 1 turns and places the rest body so its torso meets the torso
@@ -226,7 +333,7 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
     total_iter = 0
     warnings: list[str] = []
 
-    def step(free_pose: bool, free_shape: bool, mask_kp: np.ndarray, lam: float):
+    def step(free_pose: bool, free_shape: bool, mask_kp: np.ndarray, lam: float, sil=None):
         nonlocal rot, beta, t
         pts, modelled, jac = prob.keypoints(rot, beta, t, True)
         uv, juv = _project(pts, f, c, jac)
@@ -259,6 +366,10 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
             row = np.zeros((prob.k, juv.shape[-1]))
             row[:, 3 * na: 3 * na + prob.k] = SHAPE_PRIOR_PX * np.eye(prob.k)
             prior_j.append(row)
+        if sil is not None:
+            sr, sj = sil.residuals(rot, beta, t, f, c)
+            prior_r.append(sr)
+            prior_j.append(sj)
         if free_shape and height_m is not None:
             prior_r.append(np.array([HEIGHT_PX_PER_M * (crown_sole @ beta + rest_height - height_m)]))
             row = np.zeros((1, juv.shape[-1]))
@@ -299,14 +410,18 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
 
     torso_mask = np.zeros(25, dtype=bool)
     torso_mask[torso] = True
-    for stage, (free_pose, free_shape, mask_kp, count) in enumerate(
-            ((False, False, torso_mask, 15), (True, True, np.ones(25, dtype=bool), iterations))):
+    stages = [(False, False, torso_mask, 15, None), (True, True, np.ones(25, dtype=bool), iterations, None)]
+    if mask is not None:
+        stages.append((True, True, np.ones(25, dtype=bool), silhouette_iterations, _Silhouette(prob, mask)))
+    for free_pose, free_shape, mask_kp, count, sil in stages:
         lam = 1e-3
-        current = cost_of(rot, beta, t, free_pose, free_shape, mask_kp)
+        current = cost_of(rot, beta, t, free_pose, free_shape, mask_kp) + (sil.cost(rot, beta, t, f, c) if sil else 0)
         for _ in range(count):
-            delta, _ = step(free_pose, free_shape, mask_kp, lam)
+            delta, _ = step(free_pose, free_shape, mask_kp, lam, sil)
             r_new, b_new, t_new = apply(delta)
             new_cost = cost_of(r_new, b_new, t_new, free_pose, free_shape, mask_kp)
+            if sil:
+                new_cost += sil.cost(r_new, b_new, t_new, f, c)
             total_iter += 1
             if new_cost < current:
                 rot, beta, t = r_new, b_new, t_new
@@ -319,7 +434,6 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
                 lam *= 4
                 if lam > 1e6:
                     break
-        del stage
     pts, modelled, _ = prob.keypoints(rot, beta, t, False)
     uv, _ = _project(pts, f, c, None)
     residual = np.where((conf > 0) & modelled, np.linalg.norm(uv - kp[:, :2], axis=1), np.nan)
