@@ -88,3 +88,48 @@ def test_the_reported_camera_reprojects_the_avatar_posed_by_the_fit(problem, ope
     px = px[:, :2] / px[:, 2:3]
     knee = px[names.index("calf_l")]
     assert np.linalg.norm(knee - uv[BODY_25.index("left_knee"), :2]) < 8.0
+
+
+def test_a_known_height_is_reached(problem, open_body):
+    rng = np.random.default_rng(21)
+    w = h = 512
+    rot, beta, t = _random_state(open_body, rng, pose_scale=0.1)
+    pts, modelled, _ = problem.keypoints(rot, beta, t, False)
+    f, c = default_focal(w, h), np.array([w / 2, h / 2])
+    uv, _ = _project(pts, f, c, None)
+    fit = fit_body_keypoints(open_body, np.c_[uv, modelled.astype(float)], w, h, height_m=1.66)
+    tall = np.ptp(open_body.forward(shape=fit.shape, dtype=np.float64).vertices[:, 1])
+    assert abs(tall - 1.66) < 0.01
+
+
+def test_the_silhouette_term_brings_the_outline_onto_the_mask(problem, open_body):
+    from fiton_usd.capture.masks import mask_iou
+    from fiton_usd.render.camera import Camera
+    from fiton_usd.render.raster import silhouette
+
+    rng = np.random.default_rng(4)
+    w, h = 256, 320
+    rot, beta, t = _random_state(open_body, rng, pose_scale=0.1)
+    beta[3:5] = [1.8, -1.5]  # girth the keypoints cannot see
+    pts, modelled, _ = problem.keypoints(rot, beta, t, False)
+    f, c = default_focal(w, h), np.array([w / 2, h / 2])
+    uv, _ = _project(pts, f, c, None)
+    kp = np.c_[uv, modelled.astype(float)]
+    true_pose = np.stack([Rotation.from_matrix(r).as_rotvec() for r in rot])
+    true_pose[0] = Rotation.from_matrix(CAMERA_FROM_WORLD.T @ rot[0]).as_rotvec()
+    full_beta = np.zeros(open_body.num_shape)
+    full_beta[:10] = beta
+    truth_world = open_body.forward(shape=full_beta, pose=true_pose, dtype=np.float64).vertices
+    root = problem.rest(beta)[0]
+    cam_true = Camera.from_opencv([[f, 0, c[0]], [0, f, c[1]], [0, 0, 1]], CAMERA_FROM_WORLD,
+                                  t + (np.eye(3) - CAMERA_FROM_WORLD) @ root, w, h)
+    mask = silhouette(truth_world, open_body.faces, cam_true)
+
+    def outline_iou(fit):
+        cam = Camera.from_opencv(fit.camera["K"], fit.camera["R"], fit.camera["t"], w, h)
+        posed = open_body.forward(shape=fit.shape, pose=fit.pose, dtype=np.float64).vertices
+        return mask_iou(silhouette(posed, open_body.faces, cam), mask)
+
+    without = outline_iou(fit_body_keypoints(open_body, kp, w, h))
+    with_mask = outline_iou(fit_body_keypoints(open_body, kp, w, h, mask=mask))
+    assert with_mask > without
