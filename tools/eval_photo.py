@@ -121,7 +121,8 @@ def score(body, case: dict, prob: _Problem) -> tuple[dict, np.ndarray]:
     seen = (obs.keypoints[:, 2] > 0.3) & modelled
     kp_err = np.linalg.norm(obs.keypoints[seen, :2] - uv[seen], axis=1)
     figures = {
-        "pve_t_mm": 1000 * pve.mean(), "pve_t_sc_mm": 1000 * pve_sc.mean(), "mpjpe_mm": 1000 * mpjpe.mean(), "pa_mpjpe_mm": 1000 * pa.mean(),
+        "pve_t_mm": 1000 * pve.mean(), "pve_t_sc_mm": 1000 * pve_sc.mean(),
+        "mpjpe_mm": 1000 * mpjpe.mean(), "pa_mpjpe_mm": 1000 * pa.mean(),
         "height_err_mm": 1000 * abs(heights[1] - heights[0]),
         "mask_iou": mask_iou(obs.mask, meshes_truth) if obs.mask is not None else float("nan"),
         "keypoint_err_px": float(np.median(kp_err)) if len(kp_err) else float("nan"),

@@ -42,6 +42,11 @@ class Detection:
 
 
 def _mediapipe():
+    import os
+
+    # MediaPipe's C++ side logs every graph it builds to stderr; keep warnings and errors only
+    os.environ.setdefault("GLOG_minloglevel", "2")
+    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
     try:
         import mediapipe as mp
     except ModuleNotFoundError as exc:
