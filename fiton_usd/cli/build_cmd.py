@@ -90,17 +90,14 @@ def run(args: argparse.Namespace) -> int:
     pose[: model.num_joints] = fit.pose
     avatar.clips["photo"] = Clip("photo", np.array([1.0]), pose[None], np.zeros((1, 3)))
     avatar.default_clip = "photo"
-    root = write_avatar(avatar, out)
-    timings["assemble_and_write_s"] = time.perf_counter() - t2
+    root = out / f"{name}.usda"
     # the overlay: the avatar posed by the photo clip, through the reported camera
     cam = Camera.from_opencv(fit.camera["K"], fit.camera["R"], fit.camera["t"], obs.photo.width, obs.photo.height)
     posed = model.forward(shape=fit.shape, pose=fit.pose, dtype=np.float64).vertices
     fitted = silhouette(posed, model.faces, cam)
     overlay = draw_overlay(obs.photo.pixels, obs.keypoints, obs.mask, obs.face, silhouette=fitted)
-    write_image(out / "overlay.png", overlay)
     from ..capture.masks import mask_iou
 
-    timings["total_s"] = time.perf_counter() - t0
     report = {
         "photo": str(args.photo), "asset": str(root), "model": model.name,
         "parameters": {"shape": fit.shape.tolist(), "pose_axis_angle": fit.pose.tolist(),
@@ -113,7 +110,14 @@ def run(args: argparse.Namespace) -> int:
         "sources": obs.sources, "detection": obs.figures, "timings": timings,
         "warnings": obs.warnings + fit.warnings, "iterations": fit.iterations,
     }
-    atomic_write_text(out / "fit.json", json.dumps(report, indent=2) + "\n")
+
+    def extra(folder: Path) -> None:  # inside the asset's atomic folder: all or nothing
+        timings["assemble_and_write_s"] = time.perf_counter() - t2
+        timings["total_s"] = time.perf_counter() - t0
+        write_image(folder / "overlay.png", overlay)
+        atomic_write_text(folder / "fit.json", json.dumps(report, indent=2) + "\n")
+
+    write_avatar(avatar, out, extra=extra)
     for w in report["warnings"]:
         print(f"warning: {w}")
     print(f"wrote {root}, fit.json, overlay.png: median keypoint error "

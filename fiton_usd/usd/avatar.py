@@ -304,11 +304,12 @@ def _write_materials_layer(path: Path, avatar: Avatar, texture_files: dict[str, 
     return figures
 
 
-def write_avatar(avatar: Avatar, out_dir: str | Path) -> Path:
+def write_avatar(avatar: Avatar, out_dir: str | Path, *, extra=None) -> Path:
     """Write ``avatar`` as an asset folder (see the module docstring); return the root layer.
 
     The folder is written atomically: a failure leaves an existing ``out_dir``
-    untouched and no partial one.
+    untouched and no partial one. ``extra(folder)``, if given, writes further
+    files (a fit report, an overlay) into the folder before it is committed.
     """
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
@@ -349,5 +350,7 @@ def write_avatar(avatar: Avatar, out_dir: str | Path) -> Path:
         if rec.get("headModel"):
             over.GetAttribute("fiton:avatar:headModel").Set(str(rec["headModel"]))
         root_layer.Save()
+        if extra is not None:
+            extra(tmp)
     log.info("wrote avatar %s to %s", avatar.name, out_dir)
     return out_dir / f"{avatar.name}.usda"
