@@ -225,3 +225,20 @@ def test_build_writes_an_asset_a_fit_report_and_an_overlay(rendered_person, tmp_
     bad.write_bytes(b"not a jpeg")
     assert main(["build", str(bad), "--out", str(tmp_path / "never")]) == 2
     assert "bad.jpg" in capsys.readouterr().err and not (tmp_path / "never").exists()
+
+
+def test_build_with_a_head_fits_the_face_and_stitches_it(rendered_person, tmp_path):
+    result, _, _ = rendered_person
+    out = tmp_path / "PiaHead"
+    assert main(["build", str(result.frames[0]), "--head", "open-head", "--out", str(out)]) == 0
+    report = json.loads((out / "fit.json").read_text())
+    assert report["face"]["landmark_residual_px_median"] < 3.0
+    # a neutral rendered face: the fit invents no strong expression
+    assert max(report["face"]["expression"].values()) < 0.3
+    from pxr import Usd
+
+    from fiton_usd.usd.validate import validate_stage
+
+    stage = Usd.Stage.Open(str(out / "PiaHead.usda"))
+    assert [f for f in validate_stage(stage) if f.severity == "error"] == []
+    assert stage.GetPrimAtPath("/PiaHead/Character/Body/Stitched").IsActive()

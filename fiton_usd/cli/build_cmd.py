@@ -35,6 +35,28 @@ def _height(text: str) -> float:
     return value
 
 
+def _fit_face(model, head, fit, obs):
+    """The face fit on the photo's landmarks, around the body fit's head joint (None without landmarks)."""
+    import numpy as np
+
+    from ..fit.face import fit_face
+    from ..models import rodrigues
+
+    if obs.face is None or head.family != "open-head" or "head" not in model.joint_names:
+        if head.family != "open-head":
+            obs.warnings.append(f"no face fit for {head.name!r} (only open-head has a landmark correspondence)")
+        return None
+    names = list(model.joint_names)
+    rot = rodrigues(fit.pose)
+    world = [None] * len(names)
+    for j, p in enumerate(model.parents):
+        world[j] = rot[j] if p < 0 else world[p] @ rot[j]
+    j = names.index("head")
+    posed = model.forward(shape=fit.shape, pose=fit.pose, dtype=np.float64).joints[j]
+    rest = model.forward(shape=fit.shape, dtype=np.float64).joints[j]
+    return fit_face(head, obs.face, fit.camera, world[j], posed, rest)
+
+
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subcommand(sub, "build", HELP)
     p.add_argument("photo", metavar="PHOTO", help="a photo of one standing person, facing the camera")
@@ -81,13 +103,26 @@ def run(args: argparse.Namespace) -> int:
                              focal_px=obs.photo.focal_px, height_m=args.height)
     timings["fit_s"] = time.perf_counter() - t1
     t2 = time.perf_counter()
+    face_fit = None
     if head is None:
         avatar = body_avatar(model, name=name, shape=fit.shape, source=str(args.photo))
     else:
-        avatar = assemble_avatar(model, head, name=name, shape=fit.shape)
+        face_fit = _fit_face(model, head, fit, obs)
+        expression = None
+        if face_fit is not None:
+            expression = {n: float(v) for n, v in zip(head.expression_names, face_fit.expression, strict=True)
+                          if v > 0.02}
+        avatar = assemble_avatar(model, head, name=name, shape=fit.shape,
+                                 identity=None if face_fit is None else face_fit.identity, expression=expression)
         avatar.record["source"] = str(args.photo)
+    timings["face_fit_s"] = 0.0 if face_fit is None else face_fit.seconds
     pose = np.zeros((len(avatar.joint_names), 3))
     pose[: model.num_joints] = fit.pose
+    if face_fit is not None and "head" in model.joint_names:
+        from scipy.spatial.transform import Rotation
+
+        j = list(model.joint_names).index("head")
+        pose[j] = (Rotation.from_rotvec(pose[j]) * Rotation.from_rotvec(face_fit.rotation)).as_rotvec()
     avatar.clips["photo"] = Clip("photo", np.array([1.0]), pose[None], np.zeros((1, 3)))
     avatar.default_clip = "photo"
     root = out / f"{name}.usda"
@@ -110,6 +145,12 @@ def run(args: argparse.Namespace) -> int:
         "sources": obs.sources, "detection": obs.figures, "timings": timings,
         "warnings": obs.warnings + fit.warnings, "iterations": fit.iterations,
     }
+    if face_fit is not None:
+        report["face"] = {"identity": face_fit.identity.tolist(),
+                          "expression": {n: round(float(v), 4) for n, v in zip(head.expression_names,
+                                                                                face_fit.expression, strict=True)},
+                          "head_rotation_axis_angle": face_fit.rotation.tolist(),
+                          "landmark_residual_px_median": float(np.median(face_fit.residual_px))}
 
     def extra(folder: Path) -> None:  # inside the asset's atomic folder: all or nothing
         timings["assemble_and_write_s"] = time.perf_counter() - t2
