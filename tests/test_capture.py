@@ -242,3 +242,21 @@ def test_build_with_a_head_fits_the_face_and_stitches_it(rendered_person, tmp_pa
     stage = Usd.Stage.Open(str(out / "PiaHead.usda"))
     assert [f for f in validate_stage(stage) if f.severity == "error"] == []
     assert stage.GetPrimAtPath("/PiaHead/Character/Body/Stitched").IsActive()
+
+
+def test_the_face_texture_takes_the_photo_where_the_face_is_seen(rendered_person, tmp_path):
+    result, _, _ = rendered_person
+    out = tmp_path / "Tex"
+    assert main(["build", str(result.frames[0]), "--head", "open-head", "--out", str(out)]) == 0
+    report = json.loads((out / "fit.json").read_text())
+    texture = report["timings"]["texture"]
+    assert 0.05 < texture["photo_coverage"] < 0.6  # the face, not the back of the head
+    from fiton_usd.imageio import read_image
+
+    head = read_image(out / "textures" / "head.png")
+    assert head.min() > 0.02  # no untextured (black) texels anywhere
+    skin = read_image(out / "textures" / "skin.png")
+    from fiton_usd.assemble.colour import delta_e2000, srgb_to_lab
+
+    # the body's tone is the face's: their mean colours are close
+    assert float(delta_e2000(srgb_to_lab(head[..., :3].mean((0, 1))), srgb_to_lab(skin[..., :3].mean((0, 1))))) < 5

@@ -45,7 +45,7 @@ def _fit_face(model, head, fit, obs):
     if obs.face is None or head.family != "open-head" or "head" not in model.joint_names:
         if head.family != "open-head":
             obs.warnings.append(f"no face fit for {head.name!r} (only open-head has a landmark correspondence)")
-        return None
+        return None, None
     names = list(model.joint_names)
     rot = rodrigues(fit.pose)
     world = [None] * len(names)
@@ -54,7 +54,12 @@ def _fit_face(model, head, fit, obs):
     j = names.index("head")
     posed = model.forward(shape=fit.shape, pose=fit.pose, dtype=np.float64).joints[j]
     rest = model.forward(shape=fit.shape, dtype=np.float64).joints[j]
-    return fit_face(head, obs.face, fit.camera, world[j], posed, rest)
+    face = fit_face(head, obs.face, fit.camera, world[j], posed, rest)
+    from scipy.spatial.transform import Rotation
+
+    # where the fitted head sits: the head joint's rotation with the face fit's correction, and position
+    placement = (world[j] @ Rotation.from_rotvec(face.rotation).as_matrix(), posed + face.shift, rest)
+    return face, placement
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -107,12 +112,17 @@ def run(args: argparse.Namespace) -> int:
     if head is None:
         avatar = body_avatar(model, name=name, shape=fit.shape, source=str(args.photo))
     else:
-        face_fit = _fit_face(model, head, fit, obs)
-        expression = None
+        face_fit, placement = _fit_face(model, head, fit, obs)
+        expression = head_texture = None
         if face_fit is not None:
+            from ..assemble.face_texture import photo_head_texture
+
             expression = {n: float(v) for n, v in zip(head.expression_names, face_fit.expression, strict=True)
                           if v > 0.02}
-        avatar = assemble_avatar(model, head, name=name, shape=fit.shape,
+            head_texture, texture_figures = photo_head_texture(
+                head, face_fit.identity, face_fit.expression, *placement, fit.camera, obs.photo.pixels)
+            timings["texture"] = texture_figures
+        avatar = assemble_avatar(model, head, name=name, shape=fit.shape, head_texture=head_texture,
                                  identity=None if face_fit is None else face_fit.identity, expression=expression)
         avatar.record["source"] = str(args.photo)
     timings["face_fit_s"] = 0.0 if face_fit is None else face_fit.seconds
