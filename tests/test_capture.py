@@ -260,3 +260,35 @@ def test_the_face_texture_takes_the_photo_where_the_face_is_seen(rendered_person
 
     # the body's tone is the face's: their mean colours are close
     assert float(delta_e2000(srgb_to_lab(head[..., :3].mean((0, 1))), srgb_to_lab(skin[..., :3].mean((0, 1))))) < 5
+
+
+def test_compare_places_a_pifu_style_mesh_in_the_avatars_world(rendered_person, tmp_path, open_body):
+    import trimesh
+
+    from fiton_usd.render.compare import pifu_to_world
+
+    result, _, _ = rendered_person
+    out = tmp_path / "Cmp"
+    assert main(["build", str(result.frames[0]), "--out", str(out)]) == 0
+    fit = json.loads((out / "fit.json").read_text())
+    cam = fit["camera"]
+    k, r, t = (np.asarray(cam[key]) for key in ("K", "R", "t"))
+    posed = open_body.forward(shape=np.array(fit["parameters"]["shape"]),
+                              pose=np.array(fit["parameters"]["pose_axis_angle"]), dtype=np.float64).vertices
+    c = posed @ r.T + t
+    px = c @ k.T
+    px = px[:, :2] / px[:, 2:3]
+    depth = float(np.median(c[:, 2]))
+    mpu = depth * (cam["width"] / 2) / k[0, 0]
+    pifu = np.c_[px[:, 0] / cam["width"] * 2 - 1, 1 - px[:, 1] / cam["height"] * 2, (depth - c[:, 2]) / mpu]
+    # the PIFu frame maps back onto the avatar (up to the orthographic approximation of depth)
+    back = pifu_to_world(pifu, cam, depth)
+    assert np.median(np.linalg.norm(back - posed, axis=1)) < 0.02
+    trimesh.Trimesh(pifu, open_body.faces, process=False).export(tmp_path / "other.ply")
+    assert main(["compare", "--avatar", str(out / "Cmp.usda"), "--other", str(tmp_path / "other.ply"),
+                 "--photo", str(result.frames[0]), "--turntable", "1", "--size", "64x80", "--spp", "2",
+                 "--out", str(tmp_path / "cmp")]) == 0
+    figures = json.loads((tmp_path / "cmp" / "figures.json").read_text())
+    assert figures["fiton"]["components"] == 1 and figures["fiton"]["holes"] == 0
+    assert abs(figures["fiton"]["silhouette_iou"] - figures["other"]["silhouette_iou"]) < 0.05
+    assert (tmp_path / "cmp" / "compare_sheet.png").is_file()

@@ -15,6 +15,7 @@ from ..errors import FitonError
 from . import (
     avatar_cmd,
     build_cmd,
+    compare_cmd,
     detect_cmd,
     inspect_cmd,
     mesh_cmd,
@@ -30,7 +31,8 @@ log = logging.getLogger(__name__)
 COMMANDS = {"models": models_cmd, "mesh": mesh_cmd, "avatar": avatar_cmd,
             "validate": validate_cmd, "render": render_cmd,
             "inspect": inspect_cmd, "package": package_cmd,
-            "detect": detect_cmd, "build": build_cmd}
+            "detect": detect_cmd, "build": build_cmd,
+            "compare": compare_cmd}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -36,6 +36,7 @@ class SurfaceMaterial:
     clearcoat: float = 0.0
     clearcoat_roughness: float = 0.01
     opacity: float = 1.0
+    vertex_colors: bool = False  # the base colour is the mesh's per-vertex colour (PIFu-style outputs)
 
 
 @dataclass
@@ -48,6 +49,7 @@ class RenderMesh:
     normals: np.ndarray
     uv: np.ndarray | None
     material: SurfaceMaterial = field(default_factory=SurfaceMaterial)
+    colors: np.ndarray | None = None  # (V, 3) linear RGB, with material.vertex_colors
 
 
 def split_face_varying(faces: np.ndarray, face_uv: np.ndarray | None):
@@ -179,10 +181,14 @@ def read_stage(stage, time=None) -> list[RenderMesh]:
 
 
 def _bsdf(mi, material: SurfaceMaterial, cache: dict):
-    base = ({"type": "bitmap", "filename": material.diffuse_texture}
-            if material.diffuse_texture else {"type": "rgb", "value": list(material.diffuse)})
+    if material.vertex_colors:
+        base = {"type": "mesh_attribute", "name": "vertex_color"}
+    elif material.diffuse_texture:
+        base = {"type": "bitmap", "filename": material.diffuse_texture}
+    else:
+        base = {"type": "rgb", "value": list(material.diffuse)}
     key = (material.diffuse_texture, material.diffuse, material.roughness, material.metallic,
-           material.ior, material.clearcoat, material.clearcoat_roughness)
+           material.ior, material.clearcoat, material.clearcoat_roughness, material.vertex_colors)
     if key not in cache:
         cache[key] = mi.load_dict({
             "type": "principled",
@@ -210,6 +216,8 @@ def mitsuba_mesh(mi, mesh: RenderMesh, bsdf):
         uv = mesh.uv.copy()
         uv[:, 1] = 1.0 - uv[:, 1]
         params["vertex_texcoords"] = mi.Float(uv.ravel().astype(np.float32))
+    if mesh.colors is not None:
+        m.add_attribute("vertex_color", 3, mi.Float(np.asarray(mesh.colors, np.float32).ravel()))
     params.update()
     return m
 

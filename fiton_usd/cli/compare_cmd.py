@@ -1,0 +1,116 @@
+"""``fiton compare``: our avatar beside a PIFu-style reconstruction of the same photo (the paper's comparison)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+from pathlib import Path
+
+from ..errors import InputError
+from ._args import image_size, subcommand
+
+log = logging.getLogger(__name__)
+
+HELP = "render an avatar beside a PIFu-style mesh of the same photo, with silhouette and mesh figures"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = subcommand(sub, "compare", HELP)
+    p.add_argument("--avatar", required=True, metavar="STAGE", help="an avatar written by `fiton build` "
+                   "(its fit.json gives the photo's camera)")
+    p.add_argument("--other", required=True, metavar="MESH", help="the other reconstruction (OBJ/PLY, PIFu frame)")
+    p.add_argument("--photo", required=True, metavar="PHOTO", help="the photo both were made from")
+    p.add_argument("--mask", metavar="FILE", help="the person mask (default: the detector's)")
+    p.add_argument("--turntable", type=int, default=4, metavar="N", help="orbit frames of each")
+    p.add_argument("--size", type=image_size, default=(384, 512), metavar="WxH", help="size of each image")
+    p.add_argument("--spp", type=int, default=16, help="samples per pixel (denoised)")
+    p.add_argument("--out", required=True, help="output folder")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .._atomic import atomic_directory
+    from ..capture import observe
+    from ..capture.masks import mask_iou
+    from ..imageio import srgb_to_linear, write_image
+    from ..render._mitsuba import load_mitsuba
+    from ..render.camera import Camera, frame_bounds
+    from ..render.compare import load_other_mesh, mesh_figures, pifu_to_world
+    from ..render.raster import silhouette
+    from ..render.render import contact_sheet, denoise, prepare_stage, render_frames
+    from ..render.scene import RenderMesh, SurfaceMaterial, mitsuba_scene, read_stage
+    from ..usd.avatar import vertex_normals
+
+    stage_path = Path(args.avatar)
+    report = stage_path.parent / "fit.json"
+    if not report.is_file():
+        raise InputError(f"{report} is missing: fiton compare needs an avatar written by `fiton build`")
+    fit = json.loads(report.read_text())
+    camera = fit["camera"]
+    stage = prepare_stage(stage_path)
+    variants = stage.GetDefaultPrim().GetVariantSet("clip")
+    if "photo" in variants.GetVariantNames():
+        stage = prepare_stage(stage_path, clip="photo")
+    ours = read_stage(stage, None)
+    r, t = np.asarray(camera["R"]), np.asarray(camera["t"])
+    skin = max(ours, key=lambda m: len(m.points))
+    depth = float(np.median((skin.points @ r.T + t)[:, 2]))
+    vertices, faces, colors = load_other_mesh(args.other)
+    placed = pifu_to_world(vertices, camera, depth)
+    other = RenderMesh(path="/Other", points=placed.astype(np.float32), triangles=faces.astype(np.uint32),
+                       normals=vertex_normals(placed, faces), uv=None,
+                       material=SurfaceMaterial(diffuse=(0.5, 0.5, 0.5), vertex_colors=colors is not None),
+                       colors=None if colors is None else srgb_to_linear(colors))
+    # figures: silhouettes against the photo's mask, and mesh health
+    obs_mask = observe(args.photo, mask=args.mask).mask if args.mask is None else None
+    if args.mask is not None:
+        from ..capture.masks import read_mask
+
+        obs_mask = read_mask(args.mask, (camera["height"], camera["width"]))
+    photo_cam = Camera.from_opencv(camera["K"], camera["R"], camera["t"], camera["width"], camera["height"])
+    figures = {}
+    for label, meshes in (("fiton", ours), ("other", [other])):
+        sil = np.zeros((camera["height"], camera["width"]), bool)
+        for m in meshes:
+            sil |= silhouette(m.points, m.triangles.astype(np.int64), photo_cam)
+        if label == "fiton":  # render meshes are split at UV seams: weld them back for the topology figures
+            welded, inverse = np.unique(skin.points, axis=0, return_inverse=True)
+            health = mesh_figures(welded, inverse.ravel()[skin.triangles.astype(np.int64)])
+        else:
+            health = mesh_figures(placed, faces)
+        figures[label] = {"silhouette_iou": None if obs_mask is None else mask_iou(sil, obs_mask), **health}
+    # renders: the same camera, lights and orbit for both
+    mi = load_mitsuba()
+    lo = np.minimum(np.min([m.points.min(0) for m in ours], axis=0), placed.min(0))
+    hi = np.maximum(np.max([m.points.max(0) for m in ours], axis=0), placed.max(0))
+    w, h = args.size
+    cam = frame_bounds(lo, hi, width=w, height=h)
+    centre = 0.5 * (lo + hi)
+    n = max(1, args.turntable)
+    cams = [cam.orbit(2 * math.pi * k / n, centre) for k in range(n)]
+    rows = {}
+    for label, meshes in (("fiton", ours), ("other", [other])):
+        scene = mi.load_dict(mitsuba_scene(mi, meshes, cam, spp=args.spp, aovs=True))
+        frames = []
+        for rgba, albedo, normal, _ in render_frames(mi, scene, cams, spp=args.spp, aovs=True):
+            from ..imageio import linear_to_srgb
+
+            frames.append(linear_to_srgb(denoise(rgba[..., :3], albedo, normal) + (1 - rgba[..., 3:4]) * 0.2))
+        rows[label] = frames
+    out = Path(args.out)
+    with atomic_directory(out) as tmp:
+        pairs = [np.concatenate([a, b], axis=1) for a, b in zip(rows["fiton"], rows["other"], strict=True)]
+        for k, pair in enumerate(pairs):
+            write_image(tmp / f"compare_{k:04d}.png", pair)
+        write_image(tmp / "compare_sheet.png", contact_sheet(pairs, columns=min(2, len(pairs))))
+        (tmp / "figures.json").write_text(json.dumps(figures, indent=2) + "\n")
+    for label, fig in figures.items():
+        iou = "n/a" if fig["silhouette_iou"] is None else f"{fig['silhouette_iou']:.3f}"
+        print(f"{label:6s} silhouette IoU {iou}, components {fig['components']}, holes {fig['holes']}, "
+              f"non-manifold edges {fig['non_manifold_edges']}")
+    print(f"wrote {out}/compare_sheet.png and figures.json")
+    return 0
