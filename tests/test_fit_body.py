@@ -133,3 +133,18 @@ def test_the_silhouette_term_brings_the_outline_onto_the_mask(problem, open_body
     without = outline_iou(fit_body_keypoints(open_body, kp, w, h))
     with_mask = outline_iou(fit_body_keypoints(open_body, kp, w, h, mask=mask))
     assert with_mask > without
+
+
+def test_knees_never_bend_forwards_in_a_fit(problem, open_body):
+    rng = np.random.default_rng(13)
+    w = h = 512
+    f, c = default_focal(w, h), np.array([w / 2, h / 2])
+    names = list(open_body.joint_names)
+    for _ in range(3):
+        rot, beta, t = _random_state(open_body, rng, pose_scale=0.2)
+        pts, modelled, _ = problem.keypoints(rot, beta, t, False)
+        uv, _ = _project(pts, f, c, None)
+        noisy = uv + rng.normal(0, 3.0, uv.shape)  # detector noise
+        fit = fit_body_keypoints(open_body, np.c_[noisy, modelled.astype(float)], w, h)
+        for knee in ("calf_l", "calf_r"):
+            assert fit.pose[names.index(knee), 0] > -0.05, f"{knee} hyperextended: {fit.pose[names.index(knee)]}"

@@ -44,6 +44,10 @@ FIT_SHAPE = 10
 #: Prior weights, pixels per radian of joint rotation and per σ of shape (how much of a keypoint
 #: error each is worth), and the Geman–McClure scale as a fraction of the image height.
 POSE_PRIOR_PX, SHAPE_PRIOR_PX, ROBUST_SCALE = 40.0, 8.0, 0.05
+#: Joint limits: knees are hinges about +x (the lower leg swings backwards); twist and sideways bend
+#: beyond a slack cost this many pixels per radian.
+KNEE_HINGES = {"calf_l": 0, "calf_r": 0, "left_knee": 0, "right_knee": 0}
+JOINT_LIMIT_PX, HINGE_SLACK_RAD = 300.0, 0.15
 #: Weight of a known height: pixels per metre of height error (1 cm costs like 5 px).
 HEIGHT_PX_PER_M = 500.0
 #: Silhouette term: outline points sampled from the mask, and the asymmetric weights of body outside
@@ -108,6 +112,7 @@ class _Problem:
         self.template = d.template[: model.num_vertices].astype(np.float64)
         self.vdirs = d.shapedirs[: model.num_vertices, :, : self.k].astype(np.float64)
         self.descendants = self._descendants()
+        self.hinges = {self.names.index(n): axis for n, axis in KNEE_HINGES.items() if n in self.names}
 
     def _descendants(self) -> np.ndarray:
         n = len(self.parents)
@@ -204,6 +209,24 @@ class _Problem:
             jac[i, :, 3 * na: 3 * na + self.k] += w * (d_t[j] + world_r[j] @ doff)
         jac[:, :, -3:] = np.eye(3)
         return pts, modelled, jac
+
+
+def _hinge_residual(rotvec: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """Joint-limit residual of a hinge: no bending against it about ``axis``, no twist or sideways bend.
+
+    Returns the ``(3,)`` residual and its ``(3, 3)`` Jacobian wrt the joint's local increment.
+    """
+    r = np.zeros(3)
+    jac = np.zeros((3, 3))
+    for i in range(3):
+        if i == axis:
+            if rotvec[i] < 0:  # bending the wrong way (a knee bending forwards)
+                r[i], jac[i, i] = JOINT_LIMIT_PX * rotvec[i], JOINT_LIMIT_PX
+        else:
+            excess = abs(rotvec[i]) - HINGE_SLACK_RAD
+            if excess > 0:
+                r[i], jac[i, i] = JOINT_LIMIT_PX * np.sign(rotvec[i]) * excess, JOINT_LIMIT_PX
+    return r, jac
 
 
 class _Silhouette:
@@ -361,6 +384,12 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
                 row = np.zeros((3, juv.shape[-1]))
                 row[:, 3 * a: 3 * a + 3] = POSE_PRIOR_PX * np.eye(3)
                 prior_j.append(row)
+                if j in prob.hinges:  # joint limits: a knee bends one way, about one axis
+                    lim_r, lim_rows = _hinge_residual(rv, prob.hinges[j])
+                    prior_r.append(lim_r)
+                    row = np.zeros((3, juv.shape[-1]))
+                    row[:, 3 * a: 3 * a + 3] = lim_rows
+                    prior_j.append(row)
         if free_shape:
             prior_r.append(SHAPE_PRIOR_PX * beta)
             row = np.zeros((prob.k, juv.shape[-1]))
@@ -400,8 +429,12 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
         e2 = ((uv - kp[:, :2]) ** 2).sum(axis=1)[use]
         cost = float((conf[use] * e2 * sigma ** 2 / (e2 + sigma ** 2)).sum())
         if free_pose:
-            cost += sum(float((POSE_PRIOR_PX * Rotation.from_matrix(r_[j]).as_rotvec()) @
-                              (POSE_PRIOR_PX * Rotation.from_matrix(r_[j]).as_rotvec())) for j in prob.active[1:])
+            for j in prob.active[1:]:
+                rv = Rotation.from_matrix(r_[j]).as_rotvec()
+                cost += float((POSE_PRIOR_PX * rv) @ (POSE_PRIOR_PX * rv))
+                if j in prob.hinges:
+                    lim_r, _ = _hinge_residual(rv, prob.hinges[j])
+                    cost += float(lim_r @ lim_r)
         if free_shape:
             cost += float((SHAPE_PRIOR_PX * b_) @ (SHAPE_PRIOR_PX * b_))
         if free_shape and height_m is not None:
