@@ -27,6 +27,8 @@ from scipy.spatial.transform import Rotation
 from ..capture.keypoints import BODY_25
 from ..errors import InputError
 from ..models import BodyModel
+from ._solve import Damping
+from ._solve import project as _project
 from .correspondence import keypoint_map
 
 log = logging.getLogger(__name__)
@@ -298,19 +300,6 @@ class _Silhouette:
         return out + inside
 
 
-def _project(pts: np.ndarray, f: float, c: np.ndarray, jac: np.ndarray | None):
-    z = np.maximum(pts[:, 2:3], 1e-6)
-    uv = f * pts[:, :2] / z + c
-    if jac is None:
-        return uv, None
-    dproj = np.zeros((len(pts), 2, 3))
-    dproj[:, 0, 0] = f / z[:, 0]
-    dproj[:, 1, 1] = f / z[:, 0]
-    dproj[:, 0, 2] = -f * pts[:, 0] / z[:, 0] ** 2
-    dproj[:, 1, 2] = -f * pts[:, 1] / z[:, 0] ** 2
-    return uv, np.einsum("kij,kjp->kip", dproj, jac)
-
-
 def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, height: int, *,
                        focal_px: float | None = None, iterations: int = 40,
                        shape_init: np.ndarray | None = None, height_m: float | None = None,
@@ -356,7 +345,7 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
     total_iter = 0
     warnings: list[str] = []
 
-    def step(free_pose: bool, free_shape: bool, mask_kp: np.ndarray, lam: float, sil=None):
+    def step(free_pose: bool, free_shape: bool, mask_kp: np.ndarray, damping: Damping, sil=None):
         nonlocal rot, beta, t
         pts, modelled, jac = prob.keypoints(rot, beta, t, True)
         uv, juv = _project(pts, f, c, jac)
@@ -408,12 +397,9 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
             r = np.concatenate([r, np.concatenate(prior_r)])
             jm = np.vstack([jm, np.vstack(prior_j)])
         jm = jm[:, cols]
-        h = jm.T @ jm
-        g = jm.T @ r
         delta = np.zeros(juv.shape[-1])
-        delta[cols] = -np.linalg.solve(h + lam * np.diag(np.diag(h) + 1e-9), g)
-        cost = float(r @ r)
-        return delta, cost
+        delta[cols] = damping.solve(jm.T @ jm, jm.T @ r)
+        return delta
 
     def apply(delta):
         nonlocal rot, beta, t
@@ -447,26 +433,18 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
     if mask is not None:
         stages.append((True, True, np.ones(25, dtype=bool), silhouette_iterations, _Silhouette(prob, mask)))
     for free_pose, free_shape, mask_kp, count, sil in stages:
-        lam = 1e-3
+        damping = Damping()
         current = cost_of(rot, beta, t, free_pose, free_shape, mask_kp) + (sil.cost(rot, beta, t, f, c) if sil else 0)
         for _ in range(count):
-            delta, _ = step(free_pose, free_shape, mask_kp, lam, sil)
-            r_new, b_new, t_new = apply(delta)
+            r_new, b_new, t_new = apply(step(free_pose, free_shape, mask_kp, damping, sil))
             new_cost = cost_of(r_new, b_new, t_new, free_pose, free_shape, mask_kp)
             if sil:
                 new_cost += sil.cost(r_new, b_new, t_new, f, c)
             total_iter += 1
-            if new_cost < current:
-                rot, beta, t = r_new, b_new, t_new
-                lam = max(lam / 3, 1e-7)
-                if current - new_cost < 1e-6 * current:
-                    current = new_cost
-                    break
-                current = new_cost
-            else:
-                lam *= 4
-                if lam > 1e6:
-                    break
+            if damping.judge(current, new_cost):
+                rot, beta, t, current = r_new, b_new, t_new, new_cost
+            if damping.done:
+                break
     pts, modelled, _ = prob.keypoints(rot, beta, t, False)
     uv, _ = _project(pts, f, c, None)
     residual = np.where((conf > 0) & modelled, np.linalg.norm(uv - kp[:, :2], axis=1), np.nan)

@@ -22,6 +22,7 @@ from scipy.spatial.transform import Rotation
 from ..errors import InputError
 from ..models import HeadModel
 from ..models._io import model_file
+from ._solve import Damping, project
 
 log = logging.getLogger(__name__)
 
@@ -93,24 +94,18 @@ def fit_face(head: HeadModel, landmarks: np.ndarray, camera: dict, head_rotation
         world_rot = head_rotation @ rot
         pw = x @ world_rot.T + head_position + shift
         pc = pw @ rr.T + tt
-        z = np.maximum(pc[:, 2:3], 1e-6)
-        uv = f * pc[:, :2] / z + c
         if not want_jac:
-            return uv, None
-        dproj = np.zeros((len(pc), 2, 3))
-        dproj[:, 0, 0] = dproj[:, 1, 1] = f / z[:, 0]
-        dproj[:, 0, 2] = -f * pc[:, 0] / z[:, 0] ** 2
-        dproj[:, 1, 2] = -f * pc[:, 1] / z[:, 0] ** 2
+            return project(pc, f, c)
         a = rr @ world_rot  # d camera point / d rest point
-        j_coeff = np.einsum("lij,jk,lkp->lip", dproj, a, ddirs)
+        j_coeff = np.einsum("jk,lkp->ljp", a, ddirs)
         # local head rotation increment: d pw = -W [q]x δ with q = rot x
         q = x @ rot.T
         skew = np.zeros((len(q), 3, 3))
         skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -q[:, 2], q[:, 1], -q[:, 0]
         skew[:, 1, 0], skew[:, 2, 0], skew[:, 2, 1] = q[:, 2], -q[:, 1], q[:, 0]
-        j_rot = np.einsum("lij,jk,lkm->lim", dproj, rr @ head_rotation, -skew)
-        j_shift = np.einsum("lij,jk->lik", dproj, rr)
-        return uv, np.concatenate([j_coeff, j_rot, j_shift], axis=2)
+        j_rot = np.einsum("jk,lkm->ljm", rr @ head_rotation, -skew)
+        j_shift = np.broadcast_to(rr, (len(pc), 3, 3))
+        return project(pc, f, c, np.concatenate([j_coeff, j_rot, j_shift], axis=2))
 
     def priors(coeff, rot, shift):
         over = np.concatenate([coeff[k:] - np.clip(coeff[k:], 0, 1)])  # expressions outside [0, 1]
@@ -123,7 +118,7 @@ def fit_face(head: HeadModel, landmarks: np.ndarray, camera: dict, head_rotation
         r = np.concatenate([(uv - marks).ravel(), priors(coeff, rot, shift)])
         return float(r @ r)
 
-    lam, current = 1e-3, cost(coeff, rot, shift)
+    damping, current = Damping(stall=1e-7), cost(coeff, rot, shift)
     n = k + e + 6
     for _ in range(iterations):
         uv, jac = forward(coeff, rot, shift, True)
@@ -138,22 +133,15 @@ def fit_face(head: HeadModel, landmarks: np.ndarray, camera: dict, head_rotation
         pj[k + 2 * e + 3:, k + e + 3:] = SHIFT_PRIOR_PX_PER_M * np.eye(3)
         r = np.concatenate([r, priors(coeff, rot, shift)])
         jm = np.vstack([jm, pj])
-        h = jm.T @ jm
-        delta = -np.linalg.solve(h + lam * np.diag(np.diag(h) + 1e-9), jm.T @ r)
+        delta = damping.solve(jm.T @ jm, jm.T @ r)
         c_new = coeff + delta[: k + e]
         r_new = Rotation.from_rotvec(delta[k + e: k + e + 3]).as_matrix() @ rot  # as the Jacobian assumes
         s_new = shift + delta[k + e + 3:]
         new = cost(c_new, r_new, s_new)
-        if new < current:
-            coeff, rot, shift, lam = c_new, r_new, s_new, max(lam / 3, 1e-7)
-            if current - new < 1e-7 * current:
-                current = new
-                break
-            current = new
-        else:
-            lam *= 4
-            if lam > 1e6:
-                break
+        if damping.judge(current, new):
+            coeff, rot, shift, current = c_new, r_new, s_new, new
+        if damping.done:
+            break
     uv, _ = forward(coeff, rot, shift, False)
     identity = np.zeros(head.num_identity)
     identity[:k] = coeff[:k]
