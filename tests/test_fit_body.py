@@ -148,3 +148,34 @@ def test_knees_never_bend_forwards_in_a_fit(problem, open_body):
         fit = fit_body_keypoints(open_body, np.c_[noisy, modelled.astype(float)], w, h)
         for knee in ("calf_l", "calf_r"):
             assert fit.pose[names.index(knee), 0] > -0.05, f"{knee} hyperextended: {fit.pose[names.index(knee)]}"
+
+
+def test_self_intersection_proxies_are_apart_at_rest_and_meet_when_an_arm_crosses_the_chest(problem, open_body):
+    from fiton_usd.fit import body as body_fit
+
+    collisions = body_fit._Collisions(problem)
+    names = list(open_body.joint_names)
+    rot = np.tile(np.eye(3), (open_body.num_joints, 1, 1))
+    rot[0] = CAMERA_FROM_WORLD
+    t = np.array([0.0, 0.9, 3.0])
+    assert collisions.overlaps(rot, np.zeros(10), t).sum() == 0
+    # swing the left arm in front of the body and fold the elbow: forearm and hand go into the torso
+    rot[names.index("upperarm_l")] = Rotation.from_euler("y", -150, degrees=True).as_matrix()
+    rot[names.index("lowerarm_l")] = Rotation.from_euler("z", -60, degrees=True).as_matrix()
+    crossed = collisions.overlaps(rot, np.zeros(10), t)
+    assert crossed.sum() > 0.05
+    assert collisions.cost(rot, np.zeros(10), t) > 0
+    # the residual's Jacobian is the derivative of the overlap (finite differences, pose columns)
+    na = len(problem.active)
+    ncols = 3 * na + problem.k + 3
+    r, jac = collisions.residuals(rot, np.zeros(10), t, ncols)
+    assert np.abs(jac).max() > 0
+    eps = 1e-6
+    for joint in ("upperarm_l", "lowerarm_l", "spine_02"):
+        a = problem.active.index(names.index(joint))
+        for axis in range(3):
+            moved = rot.copy()
+            j = names.index(joint)
+            moved[j] = rot[j] @ Rotation.from_rotvec(eps * np.eye(3)[axis]).as_matrix()
+            r2, _ = collisions.residuals(moved, np.zeros(10), t, ncols)
+            np.testing.assert_allclose((r2 - r) / eps, jac[:, 3 * a + axis], atol=1e-3 * body_fit.COLLISION_PX_PER_M)

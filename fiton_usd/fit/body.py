@@ -7,7 +7,8 @@ local increment ``R ← R exp([δ]×)``, so a carried point ``p`` moves by
 linearly; the pinhole projection is differentiated in closed form. The
 objective is SMPLify's: a robust Geman–McClure keypoint term (by iteratively
 reweighted Gauss–Newton, damped as Levenberg–Marquardt), a pose prior on the
-joint rotations and a shape prior on the coefficients.
+joint rotations with knee limits, no self-intersection (proxy spheres), and a
+shape prior on the coefficients.
 
 Camera: OpenCV's convention (x right, y down, z forward) at the origin; the
 body's world (Y up, facing +Z) is turned into it by ``C = diag(1, −1, −1)``,
@@ -50,6 +51,8 @@ POSE_PRIOR_PX, SHAPE_PRIOR_PX, ROBUST_SCALE = 40.0, 8.0, 0.05
 #: beyond a slack cost this many pixels per radian.
 KNEE_HINGES = {"calf_l": 0, "calf_r": 0, "left_knee": 0, "right_knee": 0}
 JOINT_LIMIT_PX, HINGE_SLACK_RAD = 300.0, 0.15
+#: No self-intersection: pixels per metre of overlap of two body proxies.
+COLLISION_PX_PER_M = 800.0
 #: Weight of a known height: pixels per metre of height error (1 cm costs like 5 px).
 HEIGHT_PX_PER_M = 500.0
 #: Silhouette term: outline points sampled from the mask, and the asymmetric weights of body outside
@@ -175,6 +178,24 @@ class _Problem:
         jac[:, :, -3:] = np.eye(3)
         return pts, jac
 
+    def carried_points(self, rot: np.ndarray, beta: np.ndarray, t: np.ndarray, joints: np.ndarray,
+                       offsets: np.ndarray, want_jac: bool):
+        """Points at fixed rest ``offsets (N, 3)`` from ``joints``, carried rigidly, and their Jacobian."""
+        _, world_r, world_t, d_t = self.chain(rot, beta)
+        pts = world_t[joints] + np.einsum("nij,nj->ni", world_r[joints], offsets) + t
+        if not want_jac:
+            return pts, None
+        na = len(self.active)
+        jac = np.zeros((len(joints), 3, 3 * na + self.k + 3))
+        rel = pts - t
+        for a, ja in enumerate(self.active):
+            carried = self.descendants[joints, ja]
+            if carried.any():
+                jac[carried, :, 3 * a: 3 * a + 3] = -_skew(rel[carried] - world_t[ja]) @ world_r[ja]
+        jac[:, :, 3 * na: 3 * na + self.k] = d_t[joints]
+        jac[:, :, -3:] = np.eye(3)
+        return pts, jac
+
     def keypoints(self, rot: np.ndarray, beta: np.ndarray, t: np.ndarray, want_jac: bool):
         """Posed keypoints ``(25, 3)`` (camera frame) and Jacobians wrt local rotations, shape, translation."""
         jr, world_r, world_t, d_t = self.chain(rot, beta)
@@ -229,6 +250,72 @@ def _hinge_residual(rotvec: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarr
             if excess > 0:
                 r[i], jac[i, i] = JOINT_LIMIT_PX * np.sign(rotvec[i]) * excess, JOINT_LIMIT_PX
     return r, jac
+
+
+class _Collisions:
+    """No body self-intersection, by proxy spheres on the limbs and the torso.
+
+    Each proxy is the sphere inscribed in the body at the centre of the flesh a
+    joint moves most (its radius the distance to the nearest skin vertex, at
+    rest), carried by that joint; proxies of a body at rest do not touch. Arms
+    against the torso and the legs against each other: any overlap of two
+    spheres costs :data:`COLLISION_PX_PER_M` per metre.
+    """
+
+    def __init__(self, prob: _Problem):
+        names = prob.names
+        self.prob = prob
+        groups = {"torso": ("pelvis", "spine_01", "spine_02", "spine_03"),
+                  "arm_l": ("lowerarm_l", "hand_l"), "arm_r": ("lowerarm_r", "hand_r"),
+                  "leg_l": ("calf_l", "foot_l"), "leg_r": ("calf_r", "foot_r")}
+        if not all(j in names for g in groups.values() for j in g):
+            self.pairs = np.zeros((0, 2), int)
+            self.joints = np.zeros(0, int)
+            self.offsets = np.zeros((0, 3))
+            return
+        self.joints = np.array(sorted({names.index(j) for g in groups.values() for j in g}))
+        index = {j: i for i, j in enumerate(self.joints)}
+        from scipy.spatial import cKDTree
+
+        # each proxy sits at the centre of the flesh its joint moves most (the torso's centre
+        # lies in front of the spine joints), as the sphere inscribed there
+        dominant = np.argmax(prob.model.skin_weights, axis=1)
+        jt = prob.joint_template
+        centres = np.array([prob.template[dominant == j].mean(axis=0) if (dominant == j).any() else jt[j]
+                            for j in self.joints])
+        self.offsets = centres - jt[self.joints]
+        self.radius, _ = cKDTree(prob.template).query(centres)
+        pairs = []
+        for a, b in (("arm_l", "torso"), ("arm_r", "torso"), ("leg_l", "leg_r")):
+            for ja in groups[a]:
+                for jb in groups[b]:
+                    pairs.append((index[names.index(ja)], index[names.index(jb)]))
+        self.pairs = np.array(pairs)
+
+    def residuals(self, rot, beta, t, ncols):
+        if not len(self.pairs):
+            return np.zeros(0), np.zeros((0, ncols))
+        pts, jac = self.prob.carried_points(rot, beta, t, self.joints, self.offsets, True)
+        a, b = self.pairs[:, 0], self.pairs[:, 1]
+        d = pts[a] - pts[b]
+        dist = np.linalg.norm(d, axis=1)
+        overlap = self.radius[a] + self.radius[b] - dist
+        hit = overlap > 0
+        r = np.where(hit, COLLISION_PX_PER_M * overlap, 0.0)
+        unit = d / np.maximum(dist, 1e-9)[:, None]
+        j = -COLLISION_PX_PER_M * np.einsum("ni,nip->np", unit, jac[a] - jac[b])
+        return r, np.where(hit[:, None], j, 0.0)
+
+    def overlaps(self, rot, beta, t) -> np.ndarray:
+        """``(pairs,)`` metres by which each pair of proxies interpenetrates (0: apart)."""
+        if not len(self.pairs):
+            return np.zeros(0)
+        pts, _ = self.prob.carried_points(rot, beta, t, self.joints, self.offsets, False)
+        a, b = self.pairs[:, 0], self.pairs[:, 1]
+        return np.clip(self.radius[a] + self.radius[b] - np.linalg.norm(pts[a] - pts[b], axis=1), 0, None)
+
+    def cost(self, rot, beta, t) -> float:
+        return float(((COLLISION_PX_PER_M * self.overlaps(rot, beta, t)) ** 2).sum())
 
 
 class _Silhouette:
@@ -338,6 +425,7 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
     t[2] = z - pts0[hip, 2]
     sigma = ROBUST_SCALE * height
     na = len(prob.active)
+    collisions = _Collisions(prob)
     # the rest height is linear in the shape: crown vertex minus sole vertex
     crown, sole = int(np.argmax(prob.template[:, 1])), int(np.argmin(prob.template[:, 1]))
     rest_height = float(prob.template[crown, 1] - prob.template[sole, 1])
@@ -384,6 +472,10 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
             row = np.zeros((prob.k, juv.shape[-1]))
             row[:, 3 * na: 3 * na + prob.k] = SHAPE_PRIOR_PX * np.eye(prob.k)
             prior_j.append(row)
+        if free_pose:
+            cr, cj = collisions.residuals(rot, beta, t, juv.shape[-1])
+            prior_r.append(cr)
+            prior_j.append(cj)
         if sil is not None:
             sr, sj = sil.residuals(rot, beta, t, f, c)
             prior_r.append(sr)
@@ -423,6 +515,8 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
                     cost += float(lim_r @ lim_r)
         if free_shape:
             cost += float((SHAPE_PRIOR_PX * b_) @ (SHAPE_PRIOR_PX * b_))
+        if free_pose:
+            cost += collisions.cost(r_, b_, t_)
         if free_shape and height_m is not None:
             cost += float(HEIGHT_PX_PER_M * (crown_sole @ b_ + rest_height - height_m)) ** 2
         return cost
