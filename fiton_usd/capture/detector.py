@@ -9,7 +9,10 @@ found on a crop around the head (from the pose landmarks), upsampled.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,9 +44,30 @@ class Detection:
     face: np.ndarray | None
 
 
-def _mediapipe():
-    import os
+@contextlib.contextmanager
+def _native_logs_silenced():
+    """Send the C++ side's stderr (absl's per-graph info and warning lines) to /dev/null.
 
+    MediaPipe's native logger ignores ``GLOG_minloglevel`` for most of what it
+    prints; its failures still reach Python as exceptions. Kept when this
+    module logs at DEBUG, for diagnosing the detector.
+    """
+    if log.isEnabledFor(logging.DEBUG):
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
+def _mediapipe():
     # MediaPipe's C++ side logs every graph it builds to stderr; keep warnings and errors only
     os.environ.setdefault("GLOG_minloglevel", "2")
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
@@ -93,6 +117,11 @@ def detect(image: np.ndarray) -> Detection:
     """Run pose, segmentation and face mesh on ``image (H, W, 3)`` sRGB in [0, 1]."""
     mp = _mediapipe()
     rgb = (np.clip(image, 0, 1) * 255 + 0.5).astype(np.uint8)
+    with _native_logs_silenced():
+        return _detect(mp, rgb)
+
+
+def _detect(mp, rgb: np.ndarray) -> Detection:
     with mp.solutions.pose.Pose(static_image_mode=True, model_complexity=POSE_COMPLEXITY,
                                 enable_segmentation=False) as pose_model:
         result = pose_model.process(rgb)
