@@ -179,3 +179,30 @@ def test_self_intersection_proxies_are_apart_at_rest_and_meet_when_an_arm_crosse
             moved[j] = rot[j] @ Rotation.from_rotvec(eps * np.eye(3)[axis]).as_matrix()
             r2, _ = collisions.residuals(moved, np.zeros(10), t, ncols)
             np.testing.assert_allclose((r2 - r) / eps, jac[:, 3 * a + axis], atol=1e-3 * body_fit.COLLISION_PX_PER_M)
+
+
+def test_elbows_are_hinges_that_bend_the_forearm_forwards_and_twist_freely(problem, open_body):
+    from fiton_usd.fit.body import _hinge_residual
+
+    names = list(open_body.joint_names)
+    rest = open_body.forward(dtype=np.float64).joints
+    for shoulder, elbow, wrist in (("upperarm_l", "lowerarm_l", "hand_l"), ("upperarm_r", "lowerarm_r", "hand_r")):
+        frame, twist_free = problem.hinges[names.index(elbow)]
+        assert twist_free
+        np.testing.assert_allclose(frame @ frame.T, np.eye(3), atol=1e-9)
+        pose = np.zeros((open_body.num_joints, 3))
+        pose[names.index(elbow)] = 0.8 * frame[0]
+        bent = open_body.forward(pose=pose, dtype=np.float64).joints
+        # bending about the hinge axis folds the arm: the hand comes towards the shoulder
+        reach = [np.linalg.norm(j[names.index(wrist)] - j[names.index(shoulder)]) for j in (rest, bent)]
+        assert reach[0] - reach[1] > 0.05
+        # flexion and forearm twist are free; hyperextension and a sideways bend are not
+        for free in (0.8 * frame[0], 0.8 * frame[1]):
+            assert np.abs(_hinge_residual(free, (frame, twist_free))[0]).max() < 1e-9
+        for limited in (-0.3 * frame[0], 0.3 * frame[0] + 0.5 * frame[2]):
+            r, jac = _hinge_residual(limited, (frame, twist_free))
+            assert np.abs(r).max() > 0
+            eps = 1e-7
+            numeric = np.stack([(_hinge_residual(limited + eps * e, (frame, twist_free))[0] - r) / eps
+                                for e in np.eye(3)], -1)
+            np.testing.assert_allclose(jac, numeric, atol=1e-3)

@@ -47,9 +47,12 @@ FIT_SHAPE = 10
 #: Prior weights, pixels per radian of joint rotation and per σ of shape (how much of a keypoint
 #: error each is worth), and the Geman–McClure scale as a fraction of the image height.
 POSE_PRIOR_PX, SHAPE_PRIOR_PX, ROBUST_SCALE = 40.0, 8.0, 0.05
-#: Joint limits: knees are hinges about +x (the lower leg swings backwards); twist and sideways bend
-#: beyond a slack cost this many pixels per radian.
+#: Joint limits: knees are hinges about +x (the lower leg swings backwards); elbows are hinges about
+#: the axis that swings the forearm forwards, with the forearm's twist free (pronation); twist and
+#: sideways bend beyond a slack cost this many pixels per radian. Joint names of open-body and SMPL.
 KNEE_HINGES = {"calf_l": 0, "calf_r": 0, "left_knee": 0, "right_knee": 0}
+ELBOW_HINGES = {"lowerarm_l": "hand_l", "lowerarm_r": "hand_r", "left_elbow": "left_wrist",
+                "right_elbow": "right_wrist"}
 JOINT_LIMIT_PX, HINGE_SLACK_RAD = 300.0, 0.15
 #: No self-intersection: pixels per metre of overlap of two body proxies.
 COLLISION_PX_PER_M = 800.0
@@ -117,7 +120,18 @@ class _Problem:
         self.template = d.template[: model.num_vertices].astype(np.float64)
         self.vdirs = d.shapedirs[: model.num_vertices, :, : self.k].astype(np.float64)
         self.descendants = self._descendants()
-        self.hinges = {self.names.index(n): axis for n, axis in KNEE_HINGES.items() if n in self.names}
+        # a hinge is (frame (3, 3): rows are the hinge axis and the two others, is the 2nd row free)
+        self.hinges = {self.names.index(n): (np.roll(np.eye(3), -axis, axis=0), False)
+                       for n, axis in KNEE_HINGES.items() if n in self.names}
+        for elbow, wrist in ELBOW_HINGES.items():
+            if elbow in self.names and wrist in self.names:
+                j = self.names.index(elbow)
+                bone = self.joint_template[self.names.index(wrist)] - self.joint_template[j]
+                bone = bone / np.linalg.norm(bone)
+                # rotating by +angle about bone x forward (+z) moves the forearm forwards
+                hinge = np.cross(bone, [0.0, 0.0, 1.0])
+                hinge /= np.linalg.norm(hinge)
+                self.hinges[j] = (np.stack([hinge, bone, np.cross(hinge, bone)]), True)
 
     def _descendants(self) -> np.ndarray:
         n = len(self.parents)
@@ -234,21 +248,24 @@ class _Problem:
         return pts, modelled, jac
 
 
-def _hinge_residual(rotvec: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
-    """Joint-limit residual of a hinge: no bending against it about ``axis``, no twist or sideways bend.
+def _hinge_residual(rotvec: np.ndarray, hinge: tuple[np.ndarray, bool]) -> tuple[np.ndarray, np.ndarray]:
+    """Joint-limit residual of a hinge: no bending against it, no twist or sideways bend beyond a slack.
 
-    Returns the ``(3,)`` residual and its ``(3, 3)`` Jacobian wrt the joint's local increment.
+    ``hinge`` is ``(frame (3, 3), twist_free)``: the frame's rows are the hinge
+    axis (positive bending allowed) and two others, the first of which (the
+    bone, for elbows) is unlimited when ``twist_free``. Returns the ``(3,)``
+    residual and its ``(3, 3)`` Jacobian wrt the joint's local increment.
     """
+    frame, twist_free = hinge
+    q = frame @ rotvec
     r = np.zeros(3)
     jac = np.zeros((3, 3))
-    for i in range(3):
-        if i == axis:
-            if rotvec[i] < 0:  # bending the wrong way (a knee bending forwards)
-                r[i], jac[i, i] = JOINT_LIMIT_PX * rotvec[i], JOINT_LIMIT_PX
-        else:
-            excess = abs(rotvec[i]) - HINGE_SLACK_RAD
-            if excess > 0:
-                r[i], jac[i, i] = JOINT_LIMIT_PX * np.sign(rotvec[i]) * excess, JOINT_LIMIT_PX
+    if q[0] < 0:  # bending the wrong way (a knee bending forwards, an elbow hyperextending)
+        r[0], jac[0] = JOINT_LIMIT_PX * q[0], JOINT_LIMIT_PX * frame[0]
+    for i in (1, 2):
+        excess = abs(q[i]) - HINGE_SLACK_RAD
+        if excess > 0 and not (i == 1 and twist_free):
+            r[i], jac[i] = JOINT_LIMIT_PX * np.sign(q[i]) * excess, JOINT_LIMIT_PX * frame[i]
     return r, jac
 
 
@@ -461,7 +478,7 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
                 row = np.zeros((3, juv.shape[-1]))
                 row[:, 3 * a: 3 * a + 3] = POSE_PRIOR_PX * np.eye(3)
                 prior_j.append(row)
-                if j in prob.hinges:  # joint limits: a knee bends one way, about one axis
+                if j in prob.hinges:  # joint limits: knees and elbows bend one way
                     lim_r, lim_rows = _hinge_residual(rv, prob.hinges[j])
                     prior_r.append(lim_r)
                     row = np.zeros((3, juv.shape[-1]))
