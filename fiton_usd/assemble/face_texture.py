@@ -1,8 +1,10 @@
 """The face texture: the photo projected into the head's UVs where the face is seen, the rest filled.
 
 Each head triangle is rasterised in UV space with, per corner, the photo pixel
-it projects to and how squarely it faces the camera; texels of triangles that
-face the camera take the photo's colour there, feathered by that facing, and
+it projects to, how squarely it faces the camera and its 3-D point; texels of
+triangles that face the camera and whose point a ray from the camera reaches
+unobstructed (Mitsuba ray casting: the nose hides a cheek, a turned head its
+far side) take the photo's colour there, feathered by that facing, and
 every other texel (the back and top of the head, under the chin) keeps a
 skin texture of the face's own dominant skin colour — so no texel is left
 untextured, the paper's stated limitation.
@@ -18,10 +20,44 @@ from .texture import rasterize_uv
 
 log = logging.getLogger(__name__)
 
-__all__ = ["project_face_texture", "VISIBLE_COSINE"]
+__all__ = ["project_face_texture", "visible_from_camera", "VISIBLE_COSINE", "OCCLUSION_TOLERANCE_M"]
 
 #: Triangles facing the camera less than this (cosine of the view angle) are not taken from the photo.
 VISIBLE_COSINE = 0.35
+#: A texel's point is seen when nothing lies on the camera ray more than this in front of it.
+OCCLUSION_TOLERANCE_M = 2e-3
+
+
+def visible_from_camera(points_cam: np.ndarray, triangles: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """``(N,) bool``: is each of ``targets (N, 3)`` seen from the camera at the origin past the mesh?
+
+    Casts one shadow ray per target from the camera centre (OpenCV frame: the
+    origin) through Mitsuba, over the mesh ``points_cam (V, 3)``,
+    ``triangles (F, 3)``; a target is hidden when the ray meets the mesh more
+    than :data:`OCCLUSION_TOLERANCE_M` before it.
+    """
+    from ..render._mitsuba import load_mitsuba
+
+    mi = load_mitsuba()
+    mesh = mi.Mesh("occluder", len(points_cam), len(triangles))
+    params = mi.traverse(mesh)
+    params["vertex_positions"] = mi.Float(np.asarray(points_cam, np.float32).ravel())
+    params["faces"] = mi.UInt32(np.asarray(triangles, np.uint32).ravel())
+    params.update()
+    scene = mi.load_dict({"type": "scene", "occluder": mesh})
+    targets = np.asarray(targets, dtype=np.float64)
+    dist = np.linalg.norm(targets, axis=1)
+    direction = targets / np.maximum(dist, 1e-12)[:, None]
+    reach = np.maximum(dist - OCCLUSION_TOLERANCE_M, 0.0)
+    if mi.variant().startswith("scalar"):
+        hidden = [scene.ray_test(mi.Ray3f(mi.Point3f(0.0), mi.Vector3f(*map(float, d)), float(t)))
+                  for d, t in zip(direction, reach, strict=True)]
+        return ~np.asarray(hidden, dtype=bool)
+    zeros = mi.Float(np.zeros(len(targets), np.float32))
+    ray = mi.Ray3f(mi.Point3f(zeros, zeros, zeros), mi.Vector3f(*(mi.Float(direction[:, i].astype(np.float32))
+                                                                    for i in range(3))))
+    ray.maxt = mi.Float(reach.astype(np.float32))
+    return ~np.asarray(scene.ray_test(ray), dtype=bool)
 
 
 def _bilinear(image: np.ndarray, xy: np.ndarray) -> np.ndarray:
@@ -46,7 +82,8 @@ def project_face_texture(photo: np.ndarray, points_cam: np.ndarray, triangles: n
         base: ``(S, S, 3)`` the fill texture (skin of the face's tone), in the same UV layout.
 
     Returns:
-        The texture ``(S, S, 3)`` and the fraction of the head's texels taken from the photo.
+        The texture ``(S, S, 3)`` and the fraction of the head's texels taken from the photo
+        (facing the camera and not hidden, by :func:`visible_from_camera`).
     """
     size = base.shape[0]
     pts = np.asarray(points_cam, dtype=np.float64)
@@ -59,9 +96,12 @@ def project_face_texture(photo: np.ndarray, points_cam: np.ndarray, triangles: n
     view /= np.maximum(np.linalg.norm(view, axis=1, keepdims=True), 1e-12)
     facing = np.einsum("fi,fi->f", normal, view)
     weight = np.clip((facing - VISIBLE_COSINE) / (1 - VISIBLE_COSINE), 0, 1) ** 0.5
-    corner = np.concatenate([pix[triangles], np.repeat(weight[:, None, None], 3, axis=1)], axis=-1)
+    corner = np.concatenate([pix[triangles], np.repeat(weight[:, None, None], 3, axis=1), v], axis=-1)
     image, mask = rasterize_uv(uv, face_uv, corner, size)
     texels = mask & (image[..., 2] > 0)
+    if texels.any():
+        seen = visible_from_camera(pts, triangles, image[texels][:, 3:6])
+        texels[texels] = seen
     out = base.astype(np.float32).copy()
     if texels.any():
         colours = _bilinear(np.asarray(photo, dtype=np.float32), image[texels][:, :2])

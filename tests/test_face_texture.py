@@ -1,0 +1,63 @@
+"""The photo's face projected into the head's UVs: visibility by ray casting."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from fiton_usd.assemble.face_texture import VISIBLE_COSINE, project_face_texture, visible_from_camera
+from fiton_usd.assemble.texture import rasterize_uv
+from fiton_usd.models._topology import quads_to_triangles
+
+
+def test_a_point_behind_a_surface_is_hidden_and_one_beside_or_on_it_is_seen():
+    square = np.array([[-0.5, -0.5, 2.0], [0.5, -0.5, 2.0], [0.5, 0.5, 2.0], [-0.5, 0.5, 2.0]])
+    triangles = np.array([[0, 1, 2], [0, 2, 3]])
+    targets = np.array([[0.0, 0.0, 3.0], [2.0, 0.0, 3.0], [0.1, 0.1, 2.0], [0.0, 0.0, 1.0]])
+    np.testing.assert_array_equal(visible_from_camera(square, triangles, targets), [False, True, True, True])
+
+
+def test_a_turned_head_takes_no_colour_where_its_own_nose_and_cheek_hide_the_face(open_head):
+    out = open_head.forward(dtype=np.float64)
+    pts = out.vertices - out.vertices.mean(axis=0)
+    # seen from the side (OpenCV frame: y down, looking along +z), 65 degrees from frontal
+    turn = Rotation.from_euler("y", 65, degrees=True).as_matrix() @ np.diag([1.0, -1.0, -1.0])
+    cam = pts @ turn.T + [0.0, 0.0, 0.6]
+    k = np.array([[800.0, 0, 256], [0, 800.0, 256], [0, 0, 1]])
+    tris = open_head.faces
+    face_uv = quads_to_triangles(open_head.face_uv_indices) \
+        if open_head.face_uv_indices.shape[1] == 4 else open_head.face_uv_indices
+    red = np.zeros((512, 512, 3), np.float32)
+    red[..., 0] = 1.0
+    base = np.full((128, 128, 3), 0.5, np.float32)
+    texture, coverage = project_face_texture(red, cam, tris, open_head.uv, face_uv, k, base)
+    taken = (texture[..., 0] > 0.5) & (texture[..., 1] < 0.5)
+    # texels of triangles that face the camera, occluded or not
+    v = cam[tris]
+    normal = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    facing = np.einsum("fi,fi->f", normal / np.linalg.norm(normal, axis=1, keepdims=True),
+                       -v.mean(axis=1) / np.linalg.norm(v.mean(axis=1), axis=1, keepdims=True))
+    facing_image, mask = rasterize_uv(open_head.uv, face_uv, np.repeat(facing[:, None, None], 3, axis=1)[..., :1], 128)
+    front_facing = mask & (facing_image[..., 0] > VISIBLE_COSINE)
+    assert 0 < taken.sum() < front_facing.sum()
+    assert taken.sum() < 0.97 * front_facing.sum()  # some front-facing texels are hidden
+    assert not (taken & ~front_facing).any()
+    assert 0 < coverage < 1
+
+
+def test_the_scalar_variant_casts_the_same_rays():
+    # without LLVM Mitsuba runs scalar_rgb: the per-ray loop must agree with the vectorised cast
+    import subprocess
+    import sys
+
+    script = (
+        "import numpy as np\n"
+        "from fiton_usd.render._mitsuba import load_mitsuba\n"
+        "load_mitsuba('scalar_rgb')\n"
+        "from fiton_usd.assemble.face_texture import visible_from_camera\n"
+        "sq = np.array([[-0.5, -0.5, 2.0], [0.5, -0.5, 2.0], [0.5, 0.5, 2.0], [-0.5, 0.5, 2.0]])\n"
+        "t = np.array([[0, 0, 3.0], [2, 0, 3.0], [0.1, 0.1, 2.0], [0, 0, 1.0]])\n"
+        "print(visible_from_camera(sq, np.array([[0, 1, 2], [0, 2, 3]]), t).tolist())\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    assert done.stdout.strip().splitlines()[-1] == "[False, True, True, True]"
