@@ -83,3 +83,27 @@ def test_render_refuses_a_stage_without_skelroot_or_with_a_missing_texture(tmp_p
     assert main(["render", str(bad / "missing_texture.usda"), "--out", str(tmp_path / "b")]) == 2
     err = capsys.readouterr().err
     assert "missing.png" in err and "</Mini/Character/Body/Looks/Skin/Texture>" in err
+
+
+def test_the_scalar_fallback_renders_the_body(tmp_path):
+    # without libLLVM the renderer falls back to scalar_rgb; its mesh buffers have other types
+    import subprocess
+    import sys
+
+    script = (
+        "import sys\n"
+        "from pathlib import Path\n"
+        "from fiton_usd.render._mitsuba import load_mitsuba\n"
+        "load_mitsuba('scalar_rgb')\n"
+        "from fiton_usd import models\n"
+        "from fiton_usd.assemble import body_avatar\n"
+        "from fiton_usd.usd.avatar import write_avatar\n"
+        "from fiton_usd.render import RenderOptions, render_stage\n"
+        "d = Path(sys.argv[1])\n"
+        "root = write_avatar(body_avatar(models.load('open-body'), name='S', texture_size=64), d / 'S')\n"
+        "print(render_stage(root, d / 'f', RenderOptions(width=32, height=40, spp=2), name='S').frames[0])\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script, str(tmp_path)], capture_output=True, text=True, check=True)
+    image = read_image(done.stdout.strip().splitlines()[-1])
+    # the body stands in the middle of the frame, on a plain backdrop
+    assert np.abs(image[20, 16, :3] - image[2, 2, :3]).max() > 0.05

@@ -36,13 +36,13 @@ def visible_from_camera(points_cam: np.ndarray, triangles: np.ndarray, targets: 
     ``triangles (F, 3)``; a target is hidden when the ray meets the mesh more
     than :data:`OCCLUSION_TOLERANCE_M` before it.
     """
-    from ..render._mitsuba import load_mitsuba
+    from ..render._mitsuba import load_mitsuba, set_buffer
 
     mi = load_mitsuba()
     mesh = mi.Mesh("occluder", len(points_cam), len(triangles))
     params = mi.traverse(mesh)
-    params["vertex_positions"] = mi.Float(np.asarray(points_cam, np.float32).ravel())
-    params["faces"] = mi.UInt32(np.asarray(triangles, np.uint32).ravel())
+    set_buffer(params, "vertex_positions", np.asarray(points_cam, np.float32).ravel())
+    set_buffer(params, "faces", np.asarray(triangles, np.uint32).ravel())
     params.update()
     scene = mi.load_dict({"type": "scene", "occluder": mesh})
     targets = np.asarray(targets, dtype=np.float64)
@@ -50,8 +50,11 @@ def visible_from_camera(points_cam: np.ndarray, triangles: np.ndarray, targets: 
     direction = targets / np.maximum(dist, 1e-12)[:, None]
     reach = np.maximum(dist - OCCLUSION_TOLERANCE_M, 0.0)
     if mi.variant().startswith("scalar"):
-        hidden = [scene.ray_test(mi.Ray3f(mi.Point3f(0.0), mi.Vector3f(*map(float, d)), float(t)))
-                  for d, t in zip(direction, reach, strict=True)]
+        hidden = []
+        for d, t in zip(direction, reach, strict=True):
+            ray = mi.Ray3f(mi.Point3f(0.0), mi.Vector3f(*map(float, d)))
+            ray.maxt = float(t)
+            hidden.append(bool(scene.ray_test(ray)))
         return ~np.asarray(hidden, dtype=bool)
     zeros = mi.Float(np.zeros(len(targets), np.float32))
     ray = mi.Ray3f(mi.Point3f(zeros, zeros, zeros), mi.Vector3f(*(mi.Float(direction[:, i].astype(np.float32))

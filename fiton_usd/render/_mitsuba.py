@@ -15,7 +15,7 @@ import sys
 
 log = logging.getLogger(__name__)
 
-__all__ = ["find_llvm", "load_mitsuba", "MIN_LLVM"]
+__all__ = ["find_llvm", "load_mitsuba", "set_buffer", "MIN_LLVM"]
 
 MIN_LLVM = 16
 _SEARCH = ("/usr/lib/x86_64-linux-gnu", "/usr/lib/aarch64-linux-gnu", "/usr/lib64", "/usr/lib",
@@ -77,3 +77,12 @@ def load_mitsuba(variant: str | None = None):
                     "(Debian: apt-get install libllvm19)", MIN_LLVM)
     _loaded.update(mi=mi, variant=wanted)
     return mi
+
+
+def set_buffer(params, key: str, values) -> None:
+    """Write a flat numpy array into a traversed Mitsuba buffer, in that buffer's own type.
+
+    The type differs by variant (``mi.Float`` on LLVM, ``drjit.scalar.ArrayXf``
+    on ``scalar_rgb``), so it is taken from the buffer rather than named.
+    """
+    params[key] = type(params[key])(values)

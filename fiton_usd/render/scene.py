@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ._mitsuba import set_buffer
 
 log = logging.getLogger(__name__)
 
@@ -209,15 +210,16 @@ def mitsuba_mesh(mi, mesh: RenderMesh, bsdf):
     m = mi.Mesh(mesh.path, len(mesh.points), len(mesh.triangles), props,
                 has_vertex_normals=True, has_vertex_texcoords=mesh.uv is not None)
     params = mi.traverse(m)
-    params["vertex_positions"] = mi.Float(mesh.points.ravel().astype(np.float32))
-    params["vertex_normals"] = mi.Float(mesh.normals.ravel().astype(np.float32))
-    params["faces"] = mi.UInt32(mesh.triangles.ravel())
+    set_buffer(params, "vertex_positions", mesh.points.ravel().astype(np.float32))
+    set_buffer(params, "vertex_normals", mesh.normals.ravel().astype(np.float32))
+    set_buffer(params, "faces", mesh.triangles.ravel().astype(np.uint32))
     if mesh.uv is not None:
         uv = mesh.uv.copy()
         uv[:, 1] = 1.0 - uv[:, 1]
-        params["vertex_texcoords"] = mi.Float(uv.ravel().astype(np.float32))
+        set_buffer(params, "vertex_texcoords", uv.ravel().astype(np.float32))
     if mesh.colors is not None:
-        m.add_attribute("vertex_color", 3, mi.Float(np.asarray(mesh.colors, np.float32).ravel()))
+        floats = type(params["vertex_positions"])  # the variant's float buffer type
+        m.add_attribute("vertex_color", 3, floats(np.asarray(mesh.colors, np.float32).ravel()))
     params.update()
     return m
 
