@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from fiton_usd.assemble.face_texture import VISIBLE_COSINE, project_face_texture, visible_from_camera
+from fiton_usd.assemble.face_texture import VISIBLE_COSINE, project_face_texture
 from fiton_usd.assemble.texture import rasterize_uv
 from fiton_usd.models._topology import quads_to_triangles
+from fiton_usd.render.visibility import visible_from_camera
 
 
 def test_a_point_behind_a_surface_is_hidden_and_one_beside_or_on_it_is_seen():
@@ -54,7 +55,7 @@ def test_the_scalar_variant_casts_the_same_rays():
         "import numpy as np\n"
         "from fiton_usd.render._mitsuba import load_mitsuba\n"
         "load_mitsuba('scalar_rgb')\n"
-        "from fiton_usd.assemble.face_texture import visible_from_camera\n"
+        "from fiton_usd.render.visibility import visible_from_camera\n"
         "sq = np.array([[-0.5, -0.5, 2.0], [0.5, -0.5, 2.0], [0.5, 0.5, 2.0], [-0.5, 0.5, 2.0]])\n"
         "t = np.array([[0, 0, 3.0], [2, 0, 3.0], [0.1, 0.1, 2.0], [0, 0, 1.0]])\n"
         "print(visible_from_camera(sq, np.array([[0, 1, 2], [0, 2, 3]]), t).tolist())\n"
