@@ -62,3 +62,31 @@ def test_the_scalar_variant_casts_the_same_rays():
     )
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     assert done.stdout.strip().splitlines()[-1] == "[False, True, True, True]"
+
+
+def test_delighting_removes_a_side_light_and_keeps_the_tone_and_the_dark_features():
+    from fiton_usd.assemble.face_texture import delight
+    from fiton_usd.imageio import linear_to_srgb, srgb_to_linear
+
+    rng = np.random.default_rng(3)
+    n = rng.normal(size=(4000, 3))
+    n[:, 2] = -np.abs(n[:, 2])  # towards the camera (OpenCV: -z)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    albedo = srgb_to_linear(np.array([0.78, 0.57, 0.45]))
+    light = np.array([0.8, -0.3, -0.5]) / np.linalg.norm([0.8, -0.3, -0.5])
+    shading = 0.35 + 0.65 * np.clip(n @ light, 0, None)  # a key light from the side and an ambient
+    linear = albedo * shading[:, None]
+    brows = rng.random(len(n)) < 0.08  # dark features the fit must not follow
+    linear[brows] *= 0.15
+    photo = linear_to_srgb(linear)
+    flat, divided = delight(photo, n)
+    skin = ~brows
+    lum = lambda rgb: srgb_to_linear(rgb) @ [0.2126, 0.7152, 0.0722]  # noqa: E731
+    spread_before = np.std(lum(photo[skin])) / np.mean(lum(photo[skin]))
+    spread_after = np.std(lum(flat[skin])) / np.mean(lum(flat[skin]))
+    assert spread_after < spread_before / 3
+    # the tone is kept (hue and saturation of the skin) and the brows stay dark
+    tone = np.median(flat[skin], axis=0)
+    np.testing.assert_allclose(tone / tone.sum(), np.array([0.78, 0.57, 0.45]) / 1.8, atol=0.01)
+    assert np.median(lum(flat[brows])) < 0.4 * np.median(lum(flat[skin]))
+    assert divided.min() >= 0.4 and divided.max() <= 2.5

@@ -8,6 +8,13 @@ far side) take the photo's colour there, feathered by that facing, and
 every other texel (the back and top of the head, under the chin) keeps a
 skin texture of the face's own dominant skin colour — so no texel is left
 untextured, the paper's stated limitation.
+
+The photo's colours carry its lighting, which the renderer would apply a
+second time. :func:`delight` divides it out: order-2 spherical-harmonic
+shading (the low-frequency light a face receives) is fitted by least squares
+to the seen texels' linear luminance over their normals, robustly, so eyes,
+brows and lips do not bend it, and each texel's colour is divided by its
+shading, normalised so the face keeps its overall tone.
 """
 
 from __future__ import annotations
@@ -20,10 +27,48 @@ from .texture import rasterize_uv
 
 log = logging.getLogger(__name__)
 
-__all__ = ["project_face_texture", "VISIBLE_COSINE"]
+__all__ = ["project_face_texture", "delight", "VISIBLE_COSINE", "SHADING_RANGE"]
 
 #: Triangles facing the camera less than this (cosine of the view angle) are not taken from the photo.
 VISIBLE_COSINE = 0.35
+#: De-lighting never scales a texel by more than this range (deep shadow keeps some of its shading).
+SHADING_RANGE = (0.4, 2.5)
+#: Robust refits of the shading: residuals beyond this many robust sigmas are left out.
+DELIGHT_REFITS, DELIGHT_CUTOFF_SIGMA = 3, 2.5
+_LUMA = np.array([0.2126, 0.7152, 0.0722])
+
+
+def _sh_basis(normals: np.ndarray) -> np.ndarray:
+    """``(N, 3)`` unit normals -> ``(N, 9)`` real spherical harmonics of order 0-2 (unnormalised)."""
+    x, y, z = normals[:, 0], normals[:, 1], normals[:, 2]
+    return np.stack([np.ones_like(x), x, y, z, x * y, y * z, x * z, x * x - y * y, 3 * z * z - 1], axis=1)
+
+
+def delight(colours: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Divide the low-frequency shading out of sRGB ``colours (N, 3)`` seen at unit ``normals (N, 3)``.
+
+    Returns the de-lit sRGB colours ``(N, 3)`` and the shading ``(N,)`` divided
+    out (median 1, within :data:`SHADING_RANGE`). With fewer than 50 texels the
+    colours come back unchanged.
+    """
+    from ..imageio import linear_to_srgb, srgb_to_linear
+
+    colours = np.asarray(colours, dtype=np.float64)
+    if len(colours) < 50:
+        return colours, np.ones(len(colours))
+    linear = srgb_to_linear(colours).astype(np.float64)
+    luma = linear @ _LUMA
+    basis = _sh_basis(np.asarray(normals, dtype=np.float64))
+    keep = np.ones(len(luma), dtype=bool)
+    for _ in range(DELIGHT_REFITS):
+        coeffs, *_ = np.linalg.lstsq(basis[keep], luma[keep], rcond=None)
+        fitted = basis @ coeffs
+        residual = luma - fitted
+        sigma = 1.4826 * np.median(np.abs(residual[keep] - np.median(residual[keep]))) + 1e-9
+        keep = np.abs(residual) < DELIGHT_CUTOFF_SIGMA * sigma
+    reference = np.median(fitted[keep]) if keep.any() else np.median(fitted)
+    shading = np.clip(fitted / max(reference, 1e-9), *SHADING_RANGE)
+    return np.clip(linear_to_srgb(linear / shading[:, None]), 0.0, 1.0), shading
 
 
 def _bilinear(image: np.ndarray, xy: np.ndarray) -> np.ndarray:
@@ -39,13 +84,15 @@ def _bilinear(image: np.ndarray, xy: np.ndarray) -> np.ndarray:
 
 
 def project_face_texture(photo: np.ndarray, points_cam: np.ndarray, triangles: np.ndarray, uv: np.ndarray,
-                         face_uv: np.ndarray, k: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, float]:
+                         face_uv: np.ndarray, k: np.ndarray, base: np.ndarray, *,
+                         remove_lighting: bool = True) -> tuple[np.ndarray, float]:
     """Project ``photo (H, W, 3)`` onto a head seen at ``points_cam (V, 3)`` (OpenCV camera frame).
 
     Args:
         triangles: ``(F, 3)`` head triangles; ``uv (T, 2)`` and ``face_uv (F, 3)`` their texture coordinates.
         k: ``(3, 3)`` camera intrinsics.
         base: ``(S, S, 3)`` the fill texture (skin of the face's tone), in the same UV layout.
+        remove_lighting: divide the photo's shading out (:func:`delight`).
 
     Returns:
         The texture ``(S, S, 3)`` and the fraction of the head's texels taken from the photo
@@ -62,7 +109,11 @@ def project_face_texture(photo: np.ndarray, points_cam: np.ndarray, triangles: n
     view /= np.maximum(np.linalg.norm(view, axis=1, keepdims=True), 1e-12)
     facing = np.einsum("fi,fi->f", normal, view)
     weight = np.clip((facing - VISIBLE_COSINE) / (1 - VISIBLE_COSINE), 0, 1) ** 0.5
-    corner = np.concatenate([pix[triangles], np.repeat(weight[:, None, None], 3, axis=1), v], axis=-1)
+    vertex_normals = np.zeros_like(pts)
+    for i in range(3):
+        np.add.at(vertex_normals, triangles[:, i], normal)
+    corner = np.concatenate([pix[triangles], np.repeat(weight[:, None, None], 3, axis=1), v,
+                             vertex_normals[triangles]], axis=-1)
     image, mask = rasterize_uv(uv, face_uv, corner, size)
     texels = mask & (image[..., 2] > 0)
     if texels.any():
@@ -73,6 +124,10 @@ def project_face_texture(photo: np.ndarray, points_cam: np.ndarray, triangles: n
     out = base.astype(np.float32).copy()
     if texels.any():
         colours = _bilinear(np.asarray(photo, dtype=np.float32), image[texels][:, :2])
+        if remove_lighting:
+            n = image[texels][:, 6:9]
+            colours, shading = delight(colours, n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12))
+            log.debug("face shading divided out: %.2f-%.2f (5th-95th percentile)", *np.percentile(shading, [5, 95]))
         w = image[texels][:, 2:3]
         out[texels] = w * colours + (1 - w) * out[texels]
     return out, float(texels.sum() / max(mask.sum(), 1))
