@@ -15,7 +15,8 @@ fit and scored against its truth:
 
 With ``--photos DIR`` it also scores real photos (``NAME.jpg`` with optional
 ``NAME_mask.png`` and ``NAME_keypoints.json``) by mask IoU and keypoint error.
-Writes ``report.md`` and ``overlays.png`` into ``--out``.
+Writes ``report.md`` and ``overlays.png`` into ``--out``; exits 1 when a median
+misses its target (the issue's figures), 0 when all are met.
 
 Usage: python tools/eval_photo.py [--cases N] [--seed S] [--out DIR] [--photos DIR]
 """
@@ -181,10 +182,15 @@ def main(argv: list[str] | None = None) -> int:
     medians = {k: float(np.nanmedian([r[k] for r in rows])) for k in keys}
     targets = {"pve_t_mm": 15.0, "mask_iou": 0.92, "keypoint_err_px": 6.0, "height_err_mm": 20.0}
     lines = ["# Photo → avatar evaluation", "", f"{args.cases} synthetic cases, seed {args.seed}.", "",
-             "| figure | median | target |", "| --- | --- | --- |"]
+             "| figure | median | target | met |", "| --- | --- | --- | --- |"]
+    higher_is_better = {"mask_iou"}
+    missed = []
     for k in keys:
         t = targets.get(k)
-        lines.append(f"| {k} | {medians[k]:.3f} | {'' if t is None else t} |")
+        met = "" if t is None else ("yes" if (medians[k] >= t if k in higher_is_better else medians[k] <= t) else "no")
+        if met == "no":
+            missed.append(k)
+        lines.append(f"| {k} | {medians[k]:.3f} | {'' if t is None else t} | {met} |")
     if args.photos:
         lines += ["", "## Real photos", "", "| photo | mask IoU | keypoint error (px) |", "| --- | --- | --- |"]
         for row in real_photos(args.photos):
@@ -193,6 +199,9 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "report.md").write_text("\n".join(lines) + "\n")
     write_image(args.out / "overlays.png", contact_sheet(overlays, columns=5))
     print("\n".join(lines))
+    if missed:
+        print(f"targets missed: {', '.join(missed)}", file=sys.stderr)
+        return 1
     return 0
 
 
