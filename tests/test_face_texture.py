@@ -90,3 +90,20 @@ def test_delighting_removes_a_side_light_and_keeps_the_tone_and_the_dark_feature
     np.testing.assert_allclose(tone / tone.sum(), np.array([0.78, 0.57, 0.45]) / 1.8, atol=0.01)
     assert np.median(lum(flat[brows])) < 0.4 * np.median(lum(flat[skin]))
     assert divided.min() >= 0.4 and divided.max() <= 2.5
+
+
+def test_the_backdrop_behind_the_outline_is_never_taken(open_head):
+    out = open_head.forward(dtype=np.float64)
+    cam = (out.vertices - out.vertices.mean(axis=0)) @ np.diag([1.0, -1.0, -1.0]) + [0.0, 0.0, 0.6]
+    k = np.array([[800.0, 0, 256], [0, 800.0, 256], [0, 0, 1]])
+    face_uv = quads_to_triangles(open_head.face_uv_indices) \
+        if open_head.face_uv_indices.shape[1] == 4 else open_head.face_uv_indices
+    photo = np.full((512, 512, 3), 0.8, np.float32)
+    base = np.full((64, 64, 3), 0.5, np.float32)
+    args = (photo, cam, open_head.faces, open_head.uv, face_uv, k, base)
+    _, everywhere = project_face_texture(*args, person_mask=np.ones((256, 256), bool))
+    left = np.zeros((256, 256), bool)
+    left[:, :128] = True  # the person only on the left half (a mask at half the photo's resolution)
+    _, on_left = project_face_texture(*args, person_mask=left)
+    _, nowhere = project_face_texture(*args, person_mask=np.zeros((256, 256), bool))
+    assert nowhere == 0 < on_left < 0.7 * everywhere

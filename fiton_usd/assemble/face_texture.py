@@ -31,6 +31,8 @@ __all__ = ["project_face_texture", "delight", "VISIBLE_COSINE", "SHADING_RANGE"]
 
 #: Triangles facing the camera less than this (cosine of the view angle) are not taken from the photo.
 VISIBLE_COSINE = 0.35
+#: Photo pixels this close to the edge of the person mask are not taken.
+MASK_MARGIN_PX = 2
 #: De-lighting never scales a texel by more than this range (deep shadow keeps some of its shading).
 SHADING_RANGE = (0.4, 2.5)
 #: Robust refits of the shading: residuals beyond this many robust sigmas are left out.
@@ -71,6 +73,18 @@ def delight(colours: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.nd
     return np.clip(linear_to_srgb(linear / shading[:, None]), 0.0, 1.0), shading
 
 
+def _on_person(mask: np.ndarray, xy: np.ndarray, photo_shape: tuple[int, int]) -> np.ndarray:
+    """``(N,) bool``: do photo pixels ``xy (N, 2)`` lie on the eroded person ``mask``?"""
+    from scipy import ndimage
+
+    m = np.asarray(mask, dtype=bool)
+    scale = m.shape[1] / photo_shape[1]
+    m = ndimage.binary_erosion(m, iterations=max(1, round(MASK_MARGIN_PX * scale)))
+    col = np.clip((xy[:, 0] * scale).astype(int), 0, m.shape[1] - 1)
+    row = np.clip((xy[:, 1] * m.shape[0] / photo_shape[0]).astype(int), 0, m.shape[0] - 1)
+    return m[row, col]
+
+
 def _bilinear(image: np.ndarray, xy: np.ndarray) -> np.ndarray:
     h, w = image.shape[:2]
     x = np.clip(xy[:, 0] - 0.5, 0, w - 1)
@@ -85,7 +99,8 @@ def _bilinear(image: np.ndarray, xy: np.ndarray) -> np.ndarray:
 
 def project_face_texture(photo: np.ndarray, points_cam: np.ndarray, triangles: np.ndarray, uv: np.ndarray,
                          face_uv: np.ndarray, k: np.ndarray, base: np.ndarray, *,
-                         remove_lighting: bool = True) -> tuple[np.ndarray, float]:
+                         remove_lighting: bool = True, person_mask: np.ndarray | None = None
+                         ) -> tuple[np.ndarray, float]:
     """Project ``photo (H, W, 3)`` onto a head seen at ``points_cam (V, 3)`` (OpenCV camera frame).
 
     Args:
@@ -93,6 +108,9 @@ def project_face_texture(photo: np.ndarray, points_cam: np.ndarray, triangles: n
         k: ``(3, 3)`` camera intrinsics.
         base: ``(S, S, 3)`` the fill texture (skin of the face's tone), in the same UV layout.
         remove_lighting: divide the photo's shading out (:func:`delight`).
+        person_mask: ``(h, w) bool`` the person in the photo (any resolution); texels whose pixel
+            falls off it, eroded by :data:`MASK_MARGIN_PX`, are not taken (the backdrop
+            behind the head's outline would darken its rim).
 
     Returns:
         The texture ``(S, S, 3)`` and the fraction of the head's texels taken from the photo
@@ -120,6 +138,8 @@ def project_face_texture(photo: np.ndarray, points_cam: np.ndarray, triangles: n
         from ..render.visibility import visible_from_camera
 
         seen = visible_from_camera(pts, triangles, image[texels][:, 3:6])
+        if person_mask is not None:
+            seen &= _on_person(person_mask, image[texels][:, :2], photo.shape[:2])
         texels[texels] = seen
     out = base.astype(np.float32).copy()
     if texels.any():
@@ -135,13 +155,15 @@ def project_face_texture(photo: np.ndarray, points_cam: np.ndarray, triangles: n
 
 def photo_head_texture(head, identity: np.ndarray, expression: np.ndarray, world_rotation: np.ndarray,
                        head_position: np.ndarray, head_rest_joint: np.ndarray, camera: dict,
-                       photo: np.ndarray, *, size: int = 1024, seed: int = 0) -> tuple[np.ndarray, dict]:
+                       photo: np.ndarray, *, size: int = 1024, seed: int = 0,
+                       person_mask: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
     """The head's texture from the photo, for a head placed as the face fit found it.
 
     The head (``identity``, ``expression``) is carried rigidly by the head joint
     (``world = world_rotation (x − head_rest_joint) + head_position``) and seen
     through ``camera`` (OpenCV ``K``, ``R``, ``t``). The fill's skin tone is the
-    dominant skin colour of the photo over the squarely seen face.
+    dominant skin colour of the photo over the squarely seen face. ``person_mask``
+    (the detector's, any resolution) keeps the backdrop out of the head's rim.
 
     Returns:
         ``(size, size, 3)`` sRGB texture and figures (tone, photo coverage).
@@ -175,5 +197,5 @@ def photo_head_texture(head, identity: np.ndarray, expression: np.ndarray, world
 
     tone = tuple(float(c) for c in (tone if tone is not None else DEFAULT_SKIN_TONE))
     base = skin_texture(size, tone=tone, seed=seed)
-    texture, coverage = project_face_texture(photo, cam, tris, head.uv, face_uv, k, base)
+    texture, coverage = project_face_texture(photo, cam, tris, head.uv, face_uv, k, base, person_mask=person_mask)
     return texture, {"skinTone": list(tone), "photo_coverage": coverage}

@@ -120,7 +120,8 @@ def run(args: argparse.Namespace) -> int:
             expression = {n: float(v) for n, v in zip(head.expression_names, face_fit.expression, strict=True)
                           if v > 0.02}
             head_texture, texture_figures = photo_head_texture(
-                head, face_fit.identity, face_fit.expression, *placement, fit.camera, obs.photo.pixels)
+                head, face_fit.identity, face_fit.expression, *placement, fit.camera, obs.photo.pixels,
+                person_mask=obs.mask)
             timings["texture"] = texture_figures
         avatar = assemble_avatar(model, head, name=name, shape=fit.shape, head_texture=head_texture,
                                  identity=None if face_fit is None else face_fit.identity, expression=expression)
