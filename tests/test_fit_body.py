@@ -206,3 +206,23 @@ def test_elbows_are_hinges_that_bend_the_forearm_forwards_and_twist_freely(probl
             numeric = np.stack([(_hinge_residual(limited + eps * e, (frame, twist_free))[0] - r) / eps
                                 for e in np.eye(3)], -1)
             np.testing.assert_allclose(jac, numeric, atol=1e-3)
+
+
+def test_a_huge_mask_is_downsampled_and_the_silhouette_keeps_the_photos_pixels(problem, open_body):
+    from scipy import ndimage
+
+    from fiton_usd.fit.body import SILHOUETTE_MAX_SIDE, _Silhouette
+
+    rot = np.tile(np.eye(3), (open_body.num_joints, 1, 1))
+    rot[0] = CAMERA_FROM_WORLD
+    beta, t = np.zeros(problem.k), np.array([0.0, 0.9, 3.0])
+    yy, xx = np.mgrid[:512, :512]
+    small = ((xx - 256) / 60.0) ** 2 + ((yy - 256) / 200.0) ** 2 < 1  # a person-sized ellipse
+    large = ndimage.zoom(small.astype(np.uint8), 4, order=0) > 0  # the same at 2048 px
+    assert max(large.shape) > SILHOUETTE_MAX_SIDE
+    f, c = default_focal(512, 512), np.array([256.0, 256.0])
+    r_small, _ = _Silhouette(problem, small).residuals(rot, beta, t, f, c)
+    r_large, _ = _Silhouette(problem, large).residuals(rot, beta, t, 4 * f, 4 * c)
+    assert _Silhouette(problem, large).shape[0] <= SILHOUETTE_MAX_SIDE
+    # the same picture four times larger: every residual (in pixels) four times larger
+    np.testing.assert_allclose(np.abs(r_large).sum() / np.abs(r_small).sum(), 4.0, rtol=0.05)

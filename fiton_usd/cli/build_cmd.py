@@ -105,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     timings["capture_s"] = time.perf_counter() - t0
     t1 = time.perf_counter()
     fit = fit_body_keypoints(model, obs.keypoints, obs.photo.width, obs.photo.height,
-                             focal_px=obs.photo.focal_px, height_m=args.height)
+                             focal_px=obs.photo.focal_px, height_m=args.height, mask=obs.mask)
     timings["fit_s"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     face_fit = None

@@ -61,6 +61,8 @@ HEIGHT_PX_PER_M = 500.0
 #: Silhouette term: outline points sampled from the mask, and the asymmetric weights of body outside
 #: the mask and of mask not covered by the body (clothes make the mask larger than the body).
 SILHOUETTE_SAMPLES, OUTSIDE_WEIGHT, INSIDE_WEIGHT = 400, 1.0, 0.4
+#: Masks are downsampled to at most this many pixels on the long side for the silhouette term.
+SILHOUETTE_MAX_SIDE = 1024
 #: The silhouette term counts like this many keypoints (its sums are normalised to it).
 SILHOUETTE_COUNT = 100.0
 TORSO = ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "neck", "mid_hip")
@@ -343,7 +345,9 @@ class _Silhouette:
     the mask (from a distance transform, weight :data:`OUTSIDE_WEIGHT`); a point
     of the mask's outline costs its distance to the nearest projected vertex
     (weight :data:`INSIDE_WEIGHT`, lower: the clothed mask may be larger). Both
-    sums are normalised to count like the keypoints.
+    sums are normalised to count like the keypoints. Masks longer than
+    :data:`SILHOUETTE_MAX_SIDE` are downsampled for the distance transform;
+    residuals stay in the photo's pixels.
     """
 
     def __init__(self, prob: _Problem, mask: np.ndarray):
@@ -351,13 +355,16 @@ class _Silhouette:
 
         self.prob = prob
         m = np.asarray(mask, dtype=bool)
+        self.scale = min(1.0, SILHOUETTE_MAX_SIDE / max(m.shape))
+        if self.scale < 1.0:
+            m = ndimage.zoom(m.astype(np.uint8), self.scale, order=0) > 0
         self.shape = m.shape
         self.outside = ndimage.distance_transform_edt(~m)
         self.grad = np.stack(np.gradient(self.outside), -1)  # d/dy, d/dx
         edge = m & ~ndimage.binary_erosion(m)
         ys, xs = np.nonzero(edge)
         step = max(1, len(xs) // SILHOUETTE_SAMPLES)
-        self.outline = np.stack([xs[::step], ys[::step]], -1).astype(np.float64) + 0.5
+        self.outline = (np.stack([xs[::step], ys[::step]], -1).astype(np.float64) + 0.5) / self.scale
         w = prob.model.skin_weights
         self.vertices = np.arange(0, prob.model.num_vertices, max(1, prob.model.num_vertices // 1500))
         self.carriers = np.argmax(w[self.vertices], axis=1)
@@ -378,8 +385,8 @@ class _Silhouette:
         pts, jac = self.prob.surface_points(rot, beta, t, self.vertices, self.carriers, True)
         uv, juv = _project(pts, f, c, jac)
         n = len(uv)
-        d = self._sample(self.outside, uv)[:, 0]
-        g = self._sample(self.grad, uv)[:, ::-1]  # (d/dx, d/dy)
+        d = self._sample(self.outside, uv * self.scale)[:, 0] / self.scale
+        g = self._sample(self.grad, uv * self.scale)[:, ::-1]  # (d/dx, d/dy), photo pixels per photo pixel
         scale_out = OUTSIDE_WEIGHT * np.sqrt(SILHOUETTE_COUNT / n)
         r_out = scale_out * d
         j_out = scale_out * np.einsum("ni,nip->np", g, juv)
@@ -395,7 +402,7 @@ class _Silhouette:
     def cost(self, rot, beta, t, f, c) -> float:
         pts, _ = self.prob.surface_points(rot, beta, t, self.vertices, self.carriers, False)
         uv, _ = _project(pts, f, c, None)
-        d = self._sample(self.outside, uv)[:, 0]
+        d = self._sample(self.outside, uv * self.scale)[:, 0] / self.scale
         from scipy.spatial import cKDTree
 
         dist, _ = cKDTree(uv).query(self.outline)
@@ -424,6 +431,9 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
     kp = np.asarray(keypoints, dtype=np.float64)
     conf = np.clip(kp[:, 2], 0, 1)
     torso = np.array([BODY_25.index(n) for n in TORSO])
+    if mask is not None and np.shape(mask) != (height, width):
+        raise InputError(f"the person mask is {np.shape(mask)[1]}x{np.shape(mask)[0]} px but the photo is "
+                         f"{width}x{height}; give a mask of the photo's size")
     if (conf[torso] > 0.2).sum() < 4:
         raise InputError("too few torso keypoints (shoulders, hips) are seen to place the body; "
                          "the person must face the camera with the torso in frame")
