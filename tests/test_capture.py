@@ -49,6 +49,20 @@ def test_photos_of_every_kind_read_as_upright_srgb(tmp_path):
     assert rotated.pixels.shape == (120, 80, 3)  # turned upright
 
 
+def test_exif_gives_the_focal_length_and_the_subject_distance(tmp_path):
+    base = np.full((80, 120, 3), 0.5, np.float32)
+    shot = read_photo(_write(tmp_path / "e.jpg", base, attrs={"Exif:FocalLengthIn35mmFilm": 50,
+                                                               "Exif:SubjectDistance": 3.5}))
+    assert shot.focal_35mm == 50
+    assert shot.focal_px == pytest.approx(50 / 36 * 120)
+    assert shot.subject_distance_m == pytest.approx(3.5)
+    # 0 is "unknown" and 0xFFFFFFFF "infinity": neither places a person
+    for unknown in (0.0, 4294967295.0):
+        assert read_photo(_write(tmp_path / "u.jpg", base, attrs={"Exif:SubjectDistance": unknown})) \
+            .subject_distance_m is None
+    assert read_photo(_write(tmp_path / "n.jpg", base)).subject_distance_m is None
+
+
 @pytest.mark.parametrize("content, message", [
     (b"", "empty file"),
     (b"this is not a picture", "not an image"),

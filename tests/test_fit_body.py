@@ -226,3 +226,27 @@ def test_a_huge_mask_is_downsampled_and_the_silhouette_keeps_the_photos_pixels(p
     assert _Silhouette(problem, large).shape[0] <= SILHOUETTE_MAX_SIDE
     # the same picture four times larger: every residual (in pixels) four times larger
     np.testing.assert_allclose(np.abs(r_large).sum() / np.abs(r_small).sum(), 4.0, rtol=0.05)
+
+
+def test_a_known_camera_distance_fixes_the_scale_one_photo_leaves_open(problem, open_body):
+    rng = np.random.default_rng(21)
+    w = h = 512
+    f, c = default_focal(w, h), np.array([w / 2, h / 2])
+    pelvis = np.array([list(open_body.joint_names).index("pelvis")])
+
+    def tall(beta):
+        return np.ptp((problem.template + problem.vdirs @ beta[: problem.k])[:, 1])
+
+    free, known = [], []
+    for _ in range(4):
+        rot, beta, t = _random_state(open_body, rng, pose_scale=0.1)
+        pts, modelled, _ = problem.keypoints(rot, beta, t, False)
+        uv, _ = _project(pts, f, c, None)
+        kp = np.c_[uv + rng.normal(0, 2.0, uv.shape), modelled.astype(float)]
+        depth = problem.carried_points(rot, beta, t, pelvis, np.zeros((1, 3)), False)[0][0, 2]
+        free.append(abs(tall(fit_body_keypoints(open_body, kp, w, h).shape) - tall(beta)))
+        known.append(abs(tall(fit_body_keypoints(open_body, kp, w, h, distance_m=depth).shape) - tall(beta)))
+    assert np.median(known) < 0.025
+    assert np.median(known) < 0.5 * np.median(free)
+    with pytest.raises(InputError, match="distance"):
+        fit_body_keypoints(open_body, kp, w, h, distance_m=0.01)

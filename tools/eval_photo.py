@@ -10,7 +10,8 @@ fit and scored against its truth:
   and PVE-T-SC, the same after scale correction (SSP-3D's measure);
 - MPJPE / PA-MPJPE: posed-joint errors in the camera frame after pelvis
   alignment / after a Procrustes similarity (mm);
-- height error of the rest bodies (mm); mask IoU of the detected mask against
+- height error of the rest bodies (mm), and PVE-T and height error again when the
+  camera-to-pelvis distance is known (``distance_m``: a rig's, or EXIF's); mask IoU of the detected mask against
   the rendered silhouette; 2-D keypoint error of the detector (px).
 
 With ``--photos DIR`` it also scores real photos (``NAME.jpg`` with optional
@@ -121,10 +122,19 @@ def score(body, case: dict, prob: _Problem) -> tuple[dict, np.ndarray]:
     uv, _ = _project(pts, f, cv["K"][:2, 2], None)
     seen = (obs.keypoints[:, 2] > 0.3) & modelled
     kp_err = np.linalg.norm(obs.keypoints[seen, :2] - uv[seen], axis=1)
+    # the same photo with a known camera distance (a capture rig's, or EXIF's): the scale cue one photo lacks
+    depth = float(true_cam[pelvis, 2])
+    fit_d = fit_body_keypoints(body, obs.keypoints, cv["width"], cv["height"], focal_px=f,
+                               mask=obs.mask if SILHOUETTE else None, distance_m=depth)
+    tpose_d = body.forward(shape=fit_d.shape, pose=arm_pose(names, body.forward(
+        shape=fit_d.shape, dtype=np.float64).joints, T_POSE_DEG), dtype=np.float64).vertices
+    height_d = np.ptp(body.forward(shape=fit_d.shape, dtype=np.float64).vertices[:, 1])
     figures = {
         "pve_t_mm": 1000 * pve.mean(), "pve_t_sc_mm": 1000 * pve_sc.mean(),
         "mpjpe_mm": 1000 * mpjpe.mean(), "pa_mpjpe_mm": 1000 * pa.mean(),
         "height_err_mm": 1000 * abs(heights[1] - heights[0]),
+        "pve_t_known_distance_mm": 1000 * np.linalg.norm((tpose_d - tpose_d.mean(0)) - b, axis=1).mean(),
+        "height_err_known_distance_mm": 1000 * abs(height_d - heights[0]),
         "mask_iou": mask_iou(obs.mask, meshes_truth) if obs.mask is not None else float("nan"),
         "keypoint_err_px": float(np.median(kp_err)) if len(kp_err) else float("nan"),
         "fit_s": fit.seconds,

@@ -2,7 +2,8 @@
 
 JPEG, PNG, TIFF and EXR; 8-, 16-bit and float; grey, RGB and RGBA (alpha is
 composited over white, as a viewer shows it). Linear EXRs are encoded to sRGB.
-The camera's focal length is taken from EXIF where the file has it.
+The camera's focal length, and the subject (focus) distance, are taken from EXIF
+where the file has them.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ __all__ = ["Photo", "read_photo", "orient", "MIN_SIDE"]
 
 #: Photos smaller than this on their short side cannot hold a person we can fit.
 MIN_SIDE = 64
+#: EXIF subject distances outside this range (metres) say nothing about where a person stands.
+SUBJECT_DISTANCE_RANGE_M = (0.5, 30.0)
 
 
 @dataclass(frozen=True)
@@ -33,12 +36,15 @@ class Photo:
         path: where it came from.
         focal_35mm: the 35 mm-equivalent focal length from EXIF, or None.
         focal_px: the focal length in pixels when EXIF gives enough to know it, or None.
+        subject_distance_m: EXIF ``SubjectDistance`` (the focus distance, metres) where the
+            camera recorded a finite one, or None.
     """
 
     pixels: np.ndarray
     path: str
     focal_35mm: float | None = None
     focal_px: float | None = None
+    subject_distance_m: float | None = None
 
     @property
     def height(self) -> int:
@@ -110,4 +116,7 @@ def read_photo(path: str | Path) -> Photo:
     if focal_35:
         # 35 mm equivalent: 36 mm across the long side of the (upright) image
         focal_px = float(focal_35) / 36.0 * max(pixels.shape[:2])
-    return Photo(pixels.astype(np.float32), str(path), float(focal_35) if focal_35 else None, focal_px)
+    distance = float(spec.get_float_attribute("Exif:SubjectDistance", 0.0))
+    # 0 is "unknown" and 0xFFFFFFFF (or any huge value) "infinity" in EXIF; neither places a person
+    distance_m = distance if SUBJECT_DISTANCE_RANGE_M[0] <= distance <= SUBJECT_DISTANCE_RANGE_M[1] else None
+    return Photo(pixels.astype(np.float32), str(path), float(focal_35) if focal_35 else None, focal_px, distance_m)

@@ -1,11 +1,15 @@
 """``fiton build``: one photo to an avatar asset, a fit report and an overlay.
 
-Capture (keypoints, mask, face), the SMPLify-style keypoint fit, the avatar
-(with a ``photo`` clip posing it as in the photo), ``fit.json`` (parameters, the
-OpenCV camera that reprojects the ``photo`` clip onto the photo, residuals,
-timings, warnings) and ``overlay.png`` (keypoints, mask, fitted silhouette,
-face landmarks). Silhouette refinement, the face fit and the face texture
-arrive later (issue 5 is open).
+Capture (keypoints, mask, face), the SMPLify-style fit refined against the
+person mask, with ``--head`` the face fit, the face texture and the stitched
+head, the avatar (with a ``photo`` clip posing it as in the photo),
+``fit.json`` (parameters, the OpenCV camera that reprojects the ``photo`` clip
+onto the photo, residuals, the scale cue used, timings, warnings) and
+``overlay.png`` (keypoints, mask, fitted silhouette, face landmarks).
+
+One photo fixes the body only up to scale: without ``--height``,
+``--distance`` or an EXIF subject distance the size comes from the shape
+prior and the body's proportions, and ``fit.json`` warns so.
 """
 
 from __future__ import annotations
@@ -32,6 +36,16 @@ def _height(text: str) -> float:
     value = float(m.group(1)) / (100.0 if m.group(2) == "cm" else 1.0)
     if not 0.5 <= value <= 2.6:
         raise argparse.ArgumentTypeError(f"height {text!r} is outside 0.5-2.6 m")
+    return value
+
+
+def _distance(text: str) -> float:
+    m = re.fullmatch(r"([0-9.]+)\s*(m|cm)", text.strip())
+    if not m:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a distance; give metres or centimetres, e.g. 3.2m")
+    value = float(m.group(1)) / (100.0 if m.group(2) == "cm" else 1.0)
+    if not 0.3 <= value <= 100.0:
+        raise argparse.ArgumentTypeError(f"distance {text!r} is outside 0.3-100 m")
     return value
 
 
@@ -68,6 +82,9 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="asset folder (NAME/ → NAME.usda)")
     p.add_argument("--name", help="asset name (default: the folder's name)")
     p.add_argument("--height", type=_height, metavar="1.72m", help="the person's known height")
+    p.add_argument("--distance", type=_distance, metavar="3.2m",
+                   help="camera to person (pelvis depth), e.g. a capture rig's; default: EXIF SubjectDistance "
+                        "where the photo has one. Fixes the body's scale, like --height")
     p.add_argument("--model", default="open-body", help="body model name or official model file")
     p.add_argument("--head", metavar="MODEL", help="stitch a separate head (open-head or a FLAME file)")
     p.add_argument("--keypoints", metavar="FILE", help="OpenPose or COCO keypoint JSON instead of the detector")
@@ -104,8 +121,12 @@ def run(args: argparse.Namespace) -> int:
     obs = observe(args.photo, keypoints=args.keypoints, mask=args.mask, person=args.person)
     timings["capture_s"] = time.perf_counter() - t0
     t1 = time.perf_counter()
+    distance, distance_source = args.distance, "--distance"
+    if distance is None and obs.photo.subject_distance_m is not None:
+        distance, distance_source = obs.photo.subject_distance_m, "EXIF SubjectDistance"
     fit = fit_body_keypoints(model, obs.keypoints, obs.photo.width, obs.photo.height,
-                             focal_px=obs.photo.focal_px, height_m=args.height, mask=obs.mask)
+                             focal_px=obs.photo.focal_px, height_m=args.height, mask=obs.mask,
+                             distance_m=distance)
     timings["fit_s"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     face_fit = None
@@ -153,8 +174,13 @@ def run(args: argparse.Namespace) -> int:
         "residuals_px": {n: (None if np.isnan(v) else round(float(v), 3)) for n, v in zip(BODY_25, fit.residual_px,
                                                                                          strict=True)},
         "mask_iou_fitted_silhouette": None if obs.mask is None else mask_iou(fitted, obs.mask),
+        "scale_cue": ({"height_m": args.height} if args.height is not None else {}) |
+                     ({"distance_m": distance, "source": distance_source} if distance is not None else {}),
         "sources": obs.sources, "detection": obs.figures, "timings": timings,
-        "warnings": obs.warnings + fit.warnings, "iterations": fit.iterations,
+        "warnings": obs.warnings + fit.warnings + ([] if args.height is not None or distance is not None else [
+            "no scale cue (--height, --distance or EXIF SubjectDistance): the body's size is a guess from "
+            "its proportions; one photo fixes it only up to scale"]),
+        "iterations": fit.iterations,
     }
     if face_fit is not None:
         report["face"] = {"identity": face_fit.identity.tolist(),

@@ -58,6 +58,8 @@ JOINT_LIMIT_PX, HINGE_SLACK_RAD = 300.0, 0.15
 COLLISION_PX_PER_M = 800.0
 #: Weight of a known height: pixels per metre of height error (1 cm costs like 5 px).
 HEIGHT_PX_PER_M = 500.0
+#: Weight of a known camera-to-person distance (pelvis depth): pixels per metre (10 cm cost 10 px).
+DISTANCE_PX_PER_M = 100.0
 #: Silhouette term: outline points sampled from the mask, and the asymmetric weights of body outside
 #: the mask and of mask not covered by the body (clothes make the mask larger than the body).
 SILHOUETTE_SAMPLES, OUTSIDE_WEIGHT, INSIDE_WEIGHT = 400, 1.0, 0.4
@@ -414,15 +416,21 @@ class _Silhouette:
 def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, height: int, *,
                        focal_px: float | None = None, iterations: int = 40,
                        shape_init: np.ndarray | None = None, height_m: float | None = None,
-                       mask: np.ndarray | None = None, silhouette_iterations: int = 20) -> BodyFit:
+                       mask: np.ndarray | None = None, silhouette_iterations: int = 20,
+                       distance_m: float | None = None) -> BodyFit:
     """Fit ``model`` to BODY_25 ``keypoints (25, 3)`` (pixels, confidence) seen by a pinhole camera.
 
     Stage 1 turns and places the rest body so its torso meets the torso
     keypoints; stage 2 frees the joints of :data:`FIT_JOINTS` and the first
-    :data:`FIT_SHAPE` shape coefficients.
+    :data:`FIT_SHAPE` shape coefficients; with a ``mask``, stage 3 adds the
+    silhouette. One photo fixes the body only up to scale (a tall person far
+    away looks like a short one near): ``height_m`` (the person's height) or
+    ``distance_m`` (camera to pelvis depth: a studio rig's, or EXIF's subject
+    distance) fixes it.
 
     Raises:
-        InputError: fewer than four torso keypoints are seen.
+        InputError: fewer than four torso keypoints are seen; a mask not of the
+            photo's size; a distance outside 0.3-100 m.
     """
     t0 = time.perf_counter()
     prob = _Problem(model)
@@ -431,6 +439,9 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
     kp = np.asarray(keypoints, dtype=np.float64)
     conf = np.clip(kp[:, 2], 0, 1)
     torso = np.array([BODY_25.index(n) for n in TORSO])
+    if distance_m is not None and not 0.3 <= distance_m <= 100.0:
+        raise InputError(f"distance {distance_m!r} m is outside 0.3-100 m; "
+                         "give the camera-to-person distance in metres")
     if mask is not None and np.shape(mask) != (height, width):
         raise InputError(f"the person mask is {np.shape(mask)[1]}x{np.shape(mask)[0]} px but the photo is "
                          f"{width}x{height}; give a mask of the photo's size")
@@ -459,6 +470,7 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
     crown_sole = prob.vdirs[crown, 1] - prob.vdirs[sole, 1]
     total_iter = 0
     warnings: list[str] = []
+    pelvis = np.array([prob.names.index("pelvis") if "pelvis" in prob.names else 0])
 
     def step(free_pose: bool, free_shape: bool, mask_kp: np.ndarray, damping: Damping, sil=None):
         nonlocal rot, beta, t
@@ -507,6 +519,10 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
             sr, sj = sil.residuals(rot, beta, t, f, c)
             prior_r.append(sr)
             prior_j.append(sj)
+        if distance_m is not None:
+            pelvis_pt, pelvis_jac = prob.carried_points(rot, beta, t, pelvis, np.zeros((1, 3)), True)
+            prior_r.append(np.array([DISTANCE_PX_PER_M * (pelvis_pt[0, 2] - distance_m)]))
+            prior_j.append(DISTANCE_PX_PER_M * pelvis_jac[:, 2, :])
         if free_shape and height_m is not None:
             prior_r.append(np.array([HEIGHT_PX_PER_M * (crown_sole @ beta + rest_height - height_m)]))
             row = np.zeros((1, juv.shape[-1]))
@@ -546,6 +562,9 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
             cost += collisions.cost(r_, b_, t_)
         if free_shape and height_m is not None:
             cost += float(HEIGHT_PX_PER_M * (crown_sole @ b_ + rest_height - height_m)) ** 2
+        if distance_m is not None:
+            z = prob.carried_points(r_, b_, t_, pelvis, np.zeros((1, 3)), False)[0][0, 2]
+            cost += float(DISTANCE_PX_PER_M * (z - distance_m)) ** 2
         return cost
 
     torso_mask = np.zeros(25, dtype=bool)
