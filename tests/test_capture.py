@@ -265,6 +265,7 @@ def test_the_face_texture_takes_the_photo_where_the_face_is_seen(rendered_person
     report = json.loads((out / "fit.json").read_text())
     texture = report["timings"]["texture"]
     assert 0.05 < texture["photo_coverage"] < 0.6  # the face, not the back of the head
+    assert report["scale_cue"] == {} and any("no scale cue" in w for w in report["warnings"])
     from fiton_usd.imageio import read_image
 
     head = read_image(out / "textures" / "head.png")
@@ -274,6 +275,21 @@ def test_the_face_texture_takes_the_photo_where_the_face_is_seen(rendered_person
 
     # the body's tone is the face's: their mean colours are close
     assert float(delta_e2000(srgb_to_lab(head[..., :3].mean((0, 1))), srgb_to_lab(skin[..., :3].mean((0, 1))))) < 5
+
+
+def test_a_known_distance_is_the_fits_scale_cue(rendered_person, tmp_path, open_body):
+    result, _, _ = rendered_person
+    out = tmp_path / "Far"
+    assert main(["build", str(result.frames[0]), "--distance", "310cm", "--out", str(out)]) == 0
+    report = json.loads((out / "fit.json").read_text())
+    assert report["scale_cue"] == {"distance_m": 3.1, "source": "--distance"}
+    assert not any("no scale cue" in w for w in report["warnings"])
+    # the fitted pelvis stands at that depth in the reported camera
+    posed = open_body.forward(shape=np.array(report["parameters"]["shape"]),
+                              pose=np.array(report["parameters"]["pose_axis_angle"]), dtype=np.float64)
+    pelvis = posed.joints[list(open_body.joint_names).index("pelvis")]
+    depth = (np.asarray(report["camera"]["R"]) @ pelvis + np.asarray(report["camera"]["t"]))[2]
+    assert abs(depth - 3.1) < 0.1
 
 
 def test_compare_places_a_pifu_style_mesh_in_the_avatars_world(rendered_person, tmp_path, open_body):

@@ -196,6 +196,7 @@ def test_elbows_are_hinges_that_bend_the_forearm_forwards_and_twist_freely(probl
         # bending about the hinge axis folds the arm: the hand comes towards the shoulder
         reach = [np.linalg.norm(j[names.index(wrist)] - j[names.index(shoulder)]) for j in (rest, bent)]
         assert reach[0] - reach[1] > 0.05
+        assert bent[names.index(wrist), 2] - rest[names.index(wrist), 2] > 0.03  # forwards, not backwards
         # flexion and forearm twist are free; hyperextension and a sideways bend are not
         for free in (0.8 * frame[0], 0.8 * frame[1]):
             assert np.abs(_hinge_residual(free, (frame, twist_free))[0]).max() < 1e-9
@@ -250,3 +251,7 @@ def test_a_known_camera_distance_fixes_the_scale_one_photo_leaves_open(problem, 
     assert np.median(known) < 0.5 * np.median(free)
     with pytest.raises(InputError, match="distance"):
         fit_body_keypoints(open_body, kp, w, h, distance_m=0.01)
+    with pytest.raises(InputError, match="empty"):
+        fit_body_keypoints(open_body, kp, w, h, mask=np.zeros((h, w), bool))
+    with pytest.raises(InputError, match="shape"):
+        fit_body_keypoints(open_body, kp, w, h, mask=np.ones((h, w, 1), bool))

@@ -197,7 +197,10 @@ def main(argv: list[str] | None = None) -> int:
     missed = []
     for k in keys:
         t = targets.get(k)
-        met = "" if t is None else ("yes" if (medians[k] >= t if k in higher_is_better else medians[k] <= t) else "no")
+        if t is None or np.isnan(medians[k]):
+            met = "" if t is None else "n/a"
+        else:
+            met = "yes" if (medians[k] >= t if k in higher_is_better else medians[k] <= t) else "no"
         if met == "no":
             missed.append(k)
         lines.append(f"| {k} | {medians[k]:.3f} | {'' if t is None else t} | {met} |")

@@ -37,7 +37,7 @@ class Photo:
         focal_35mm: the 35 mm-equivalent focal length from EXIF, or None.
         focal_px: the focal length in pixels when EXIF gives enough to know it, or None.
         subject_distance_m: EXIF ``SubjectDistance`` (the focus distance, metres) where the
-            camera recorded a finite one, or None.
+            camera recorded one within :data:`SUBJECT_DISTANCE_RANGE_M`, else None.
     """
 
     pixels: np.ndarray

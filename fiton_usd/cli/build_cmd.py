@@ -122,8 +122,17 @@ def run(args: argparse.Namespace) -> int:
     timings["capture_s"] = time.perf_counter() - t0
     t1 = time.perf_counter()
     distance, distance_source = args.distance, "--distance"
+    cue_warnings = [] if args.height is not None or args.distance is not None or \
+        obs.photo.subject_distance_m is not None else [
+            "no scale cue (--height, --distance or EXIF SubjectDistance): the body's size is a guess from "
+            "its proportions; one photo fixes it only up to scale"]
     if distance is None and obs.photo.subject_distance_m is not None:
-        distance, distance_source = obs.photo.subject_distance_m, "EXIF SubjectDistance"
+        if obs.photo.focal_px is None:
+            # a depth fixes the size only as well as the focal length: with a guessed one it misleads
+            cue_warnings.append("EXIF SubjectDistance ignored: the photo has no 35 mm-equivalent focal length"
+                                + ("" if args.height is not None else "; no scale cue: the body's size is a guess"))
+        else:
+            distance, distance_source = obs.photo.subject_distance_m, "EXIF SubjectDistance"
     fit = fit_body_keypoints(model, obs.keypoints, obs.photo.width, obs.photo.height,
                              focal_px=obs.photo.focal_px, height_m=args.height, mask=obs.mask,
                              distance_m=distance)
@@ -177,9 +186,7 @@ def run(args: argparse.Namespace) -> int:
         "scale_cue": ({"height_m": args.height} if args.height is not None else {}) |
                      ({"distance_m": distance, "source": distance_source} if distance is not None else {}),
         "sources": obs.sources, "detection": obs.figures, "timings": timings,
-        "warnings": obs.warnings + fit.warnings + ([] if args.height is not None or distance is not None else [
-            "no scale cue (--height, --distance or EXIF SubjectDistance): the body's size is a guess from "
-            "its proportions; one photo fixes it only up to scale"]),
+        "warnings": obs.warnings + fit.warnings + cue_warnings,
         "iterations": fit.iterations,
     }
     if face_fit is not None:

@@ -63,8 +63,9 @@ DISTANCE_PX_PER_M = 100.0
 #: Silhouette term: outline points sampled from the mask, and the asymmetric weights of body outside
 #: the mask and of mask not covered by the body (clothes make the mask larger than the body).
 SILHOUETTE_SAMPLES, OUTSIDE_WEIGHT, INSIDE_WEIGHT = 400, 1.0, 0.4
-#: Masks are downsampled to at most this many pixels on the long side for the silhouette term.
-SILHOUETTE_MAX_SIDE = 1024
+#: Masks are downsampled to at most this many pixels on the long side for the silhouette term;
+#: a mask of fewer person pixels than this is refused.
+SILHOUETTE_MAX_SIDE, MIN_MASK_PIXELS = 1024, 64
 #: The silhouette term counts like this many keypoints (its sums are normalised to it).
 SILHOUETTE_COUNT = 100.0
 TORSO = ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "neck", "mid_hip")
@@ -276,6 +277,7 @@ def _hinge_residual(rotvec: np.ndarray, hinge: tuple[np.ndarray, bool]) -> tuple
 class _Collisions:
     """No body self-intersection, by proxy spheres on the limbs and the torso.
 
+    (For the open-body skeleton; other skeletons go without it, said in the log.)
     Each proxy is the sphere inscribed in the body at the centre of the flesh a
     joint moves most (its radius the distance to the nearest skin vertex, at
     rest), carried by that joint; proxies of a body at rest do not touch. Arms
@@ -290,6 +292,8 @@ class _Collisions:
                   "arm_l": ("lowerarm_l", "hand_l"), "arm_r": ("lowerarm_r", "hand_r"),
                   "leg_l": ("calf_l", "foot_l"), "leg_r": ("calf_r", "foot_r")}
         if not all(j in names for g in groups.values() for j in g):
+            log.info("no self-intersection term for this skeleton: it lacks the open-body joints %s",
+                     sorted(j for g in groups.values() for j in g if j not in names))
             self.pairs = np.zeros((0, 2), int)
             self.joints = np.zeros(0, int)
             self.offsets = np.zeros((0, 3))
@@ -430,7 +434,7 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
 
     Raises:
         InputError: fewer than four torso keypoints are seen; a mask not of the
-            photo's size; a distance outside 0.3-100 m.
+            photo's size or (nearly) empty; a distance outside 0.3-100 m.
     """
     t0 = time.perf_counter()
     prob = _Problem(model)
@@ -442,9 +446,13 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
     if distance_m is not None and not 0.3 <= distance_m <= 100.0:
         raise InputError(f"distance {distance_m!r} m is outside 0.3-100 m; "
                          "give the camera-to-person distance in metres")
-    if mask is not None and np.shape(mask) != (height, width):
-        raise InputError(f"the person mask is {np.shape(mask)[1]}x{np.shape(mask)[0]} px but the photo is "
-                         f"{width}x{height}; give a mask of the photo's size")
+    if mask is not None:
+        if np.shape(mask) != (height, width):
+            raise InputError(f"the person mask has shape {np.shape(mask)} but the photo is {width}x{height} px; "
+                             f"give a single-channel mask of the photo's size")
+        if np.count_nonzero(mask) < MIN_MASK_PIXELS:
+            raise InputError(f"the person mask is (nearly) empty ({np.count_nonzero(mask)} px); "
+                             "give a mask with the person white, or none")
     if (conf[torso] > 0.2).sum() < 4:
         raise InputError("too few torso keypoints (shoulders, hips) are seen to place the body; "
                          "the person must face the camera with the torso in frame")
