@@ -182,7 +182,7 @@ def test_self_intersection_proxies_are_apart_at_rest_and_meet_when_an_arm_crosse
 
 
 def test_elbows_are_hinges_that_bend_the_forearm_forwards_and_twist_freely(problem, open_body):
-    from fiton_usd.fit.body import _hinge_residual
+    from fiton_usd.fit.body import JOINT_LIMIT_PX, _hinge_residual
 
     names = list(open_body.joint_names)
     rest = open_body.forward(dtype=np.float64).joints
@@ -197,16 +197,18 @@ def test_elbows_are_hinges_that_bend_the_forearm_forwards_and_twist_freely(probl
         reach = [np.linalg.norm(j[names.index(wrist)] - j[names.index(shoulder)]) for j in (rest, bent)]
         assert reach[0] - reach[1] > 0.05
         assert bent[names.index(wrist), 2] - rest[names.index(wrist), 2] > 0.03  # forwards, not backwards
-        # flexion and forearm twist are free; hyperextension and a sideways bend are not
-        for free in (0.8 * frame[0], 0.8 * frame[1]):
+        # flexion and forearm twist are free, in any order; hyperextension and a sideways bend are not
+        exp = lambda v: Rotation.from_rotvec(v).as_matrix()  # noqa: E731
+        hinge, bone, bend_dir = frame
+        for free in (exp(0.8 * hinge), exp(0.8 * bone), exp(1.5 * hinge) @ exp(0.5 * bone)):
             assert np.abs(_hinge_residual(free, (frame, twist_free))[0]).max() < 1e-9
-        for limited in (-0.3 * frame[0], 0.3 * frame[0] + 0.5 * frame[2]):
+        for limited in (exp(-0.3 * hinge), exp(0.3 * hinge) @ exp(0.5 * bend_dir), exp(1.5 * hinge + 1.5 * bone)):
             r, jac = _hinge_residual(limited, (frame, twist_free))
             assert np.abs(r).max() > 0
             eps = 1e-7
-            numeric = np.stack([(_hinge_residual(limited + eps * e, (frame, twist_free))[0] - r) / eps
+            numeric = np.stack([(_hinge_residual(limited @ exp(eps * e), (frame, twist_free))[0] - r) / eps
                                 for e in np.eye(3)], -1)
-            np.testing.assert_allclose(jac, numeric, atol=1e-3)
+            np.testing.assert_allclose(jac, numeric, atol=1e-3 * JOINT_LIMIT_PX)
 
 
 def test_a_huge_mask_is_downsampled_and_the_silhouette_keeps_the_photos_pixels(problem, open_body):

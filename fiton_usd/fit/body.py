@@ -253,24 +253,44 @@ class _Problem:
         return pts, modelled, jac
 
 
-def _hinge_residual(rotvec: np.ndarray, hinge: tuple[np.ndarray, bool]) -> tuple[np.ndarray, np.ndarray]:
+def _hinge_residual(rotation: np.ndarray, hinge: tuple[np.ndarray, bool]) -> tuple[np.ndarray, np.ndarray]:
     """Joint-limit residual of a hinge: no bending against it, no twist or sideways bend beyond a slack.
 
-    ``hinge`` is ``(frame (3, 3), twist_free)``: the frame's rows are the hinge
-    axis (positive bending allowed) and two others, the first of which (the
-    bone, for elbows) is unlimited when ``twist_free``. Returns the ``(3,)``
-    residual and its ``(3, 3)`` Jacobian wrt the joint's local increment.
+    ``rotation (3, 3)`` is the joint's local rotation; ``hinge`` is
+    ``(frame (3, 3), twist_free)`` with the frame's rows the hinge axis
+    (positive bending allowed), the bone and their cross product. A knee
+    (``twist_free`` False) is limited on its rotation vector in that frame. An
+    elbow (``twist_free``) is limited on where the forearm points, which the
+    forearm's own twist does not change: its bend about the hinge must not be
+    negative (hyperextension) and its angle out of the hinge plane stays within
+    the slack. Returns the ``(3,)`` residual and its ``(3, 3)`` Jacobian wrt the
+    joint's local increment.
     """
     frame, twist_free = hinge
-    q = frame @ rotvec
     r = np.zeros(3)
     jac = np.zeros((3, 3))
-    if q[0] < 0:  # bending the wrong way (a knee bending forwards, an elbow hyperextending)
-        r[0], jac[0] = JOINT_LIMIT_PX * q[0], JOINT_LIMIT_PX * frame[0]
-    for i in (1, 2):
-        excess = abs(q[i]) - HINGE_SLACK_RAD
-        if excess > 0 and not (i == 1 and twist_free):
-            r[i], jac[i] = JOINT_LIMIT_PX * np.sign(q[i]) * excess, JOINT_LIMIT_PX * frame[i]
+    if not twist_free:
+        q = frame @ Rotation.from_matrix(rotation).as_rotvec()
+        if q[0] < 0:  # bending the wrong way (a knee bending forwards)
+            r[0], jac[0] = JOINT_LIMIT_PX * q[0], JOINT_LIMIT_PX * frame[0]
+        for i in (1, 2):
+            excess = abs(q[i]) - HINGE_SLACK_RAD
+            if excess > 0:
+                r[i], jac[i] = JOINT_LIMIT_PX * np.sign(q[i]) * excess, JOINT_LIMIT_PX * frame[i]
+        return r, jac
+    hinge_axis, bone, bend_dir = frame
+    d = rotation @ bone  # the forearm's direction; d(d)/d(increment) = -R [bone]x
+    dd = -rotation @ _skew(bone)
+    x, y = d @ bone, d @ bend_dir
+    bend = np.arctan2(y, x)
+    if bend < 0:  # hyperextension
+        r[0] = JOINT_LIMIT_PX * bend
+        jac[0] = JOINT_LIMIT_PX * (x * (bend_dir @ dd) - y * (bone @ dd)) / max(x * x + y * y, 1e-12)
+    side = float(np.arcsin(np.clip(d @ hinge_axis, -1.0, 1.0)))
+    excess = abs(side) - HINGE_SLACK_RAD
+    if excess > 0:
+        r[2] = JOINT_LIMIT_PX * np.sign(side) * excess
+        jac[2] = JOINT_LIMIT_PX * (hinge_axis @ dd) / max(np.sqrt(1 - (d @ hinge_axis) ** 2), 1e-6)
     return r, jac
 
 
@@ -509,7 +529,7 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
                 row[:, 3 * a: 3 * a + 3] = POSE_PRIOR_PX * np.eye(3)
                 prior_j.append(row)
                 if j in prob.hinges:  # joint limits: knees and elbows bend one way
-                    lim_r, lim_rows = _hinge_residual(rv, prob.hinges[j])
+                    lim_r, lim_rows = _hinge_residual(rot[j], prob.hinges[j])
                     prior_r.append(lim_r)
                     row = np.zeros((3, juv.shape[-1]))
                     row[:, 3 * a: 3 * a + 3] = lim_rows
@@ -562,7 +582,7 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
                 rv = Rotation.from_matrix(r_[j]).as_rotvec()
                 cost += float((POSE_PRIOR_PX * rv) @ (POSE_PRIOR_PX * rv))
                 if j in prob.hinges:
-                    lim_r, _ = _hinge_residual(rv, prob.hinges[j])
+                    lim_r, _ = _hinge_residual(r_[j], prob.hinges[j])
                     cost += float(lim_r @ lim_r)
         if free_shape:
             cost += float((SHAPE_PRIOR_PX * b_) @ (SHAPE_PRIOR_PX * b_))
