@@ -257,3 +257,16 @@ def test_a_known_camera_distance_fixes_the_scale_one_photo_leaves_open(problem, 
         fit_body_keypoints(open_body, kp, w, h, mask=np.zeros((h, w), bool))
     with pytest.raises(InputError, match="shape"):
         fit_body_keypoints(open_body, kp, w, h, mask=np.ones((h, w, 1), bool))
+
+
+def test_smpl_skeletons_get_the_self_intersection_term_too(smpl_layout_body, problem):
+    from fiton_usd import models
+    from fiton_usd.fit import body as body_fit
+
+    smpl = models.load(smpl_layout_body)
+    collisions = body_fit._Collisions(_Problem(smpl))
+    # forearms and hands against the four torso proxies, calves and feet against each other: as open-body
+    assert len(collisions.pairs) == len(body_fit._Collisions(problem).pairs) == 2 * 2 * 4 + 2 * 2
+    rot = np.tile(np.eye(3), (smpl.num_joints, 1, 1))
+    rot[0] = CAMERA_FROM_WORLD
+    assert collisions.overlaps(rot, np.zeros(10), np.array([0.0, 0.9, 3.0])).sum() == 0

@@ -56,6 +56,15 @@ ELBOW_HINGES = {"lowerarm_l": "hand_l", "lowerarm_r": "hand_r", "left_elbow": "l
 JOINT_LIMIT_PX, HINGE_SLACK_RAD = 300.0, 0.15
 #: No self-intersection: pixels per metre of overlap of two body proxies.
 COLLISION_PX_PER_M = 800.0
+#: The joints carrying the proxies, by part, in open-body's and in SMPL's names (a joint's proxy is
+#: the flesh it moves: an elbow joint moves the forearm).
+COLLISION_GROUPS = (
+    {"torso": ("pelvis", "spine_01", "spine_02", "spine_03"), "arm_l": ("lowerarm_l", "hand_l"),
+     "arm_r": ("lowerarm_r", "hand_r"), "leg_l": ("calf_l", "foot_l"), "leg_r": ("calf_r", "foot_r")},
+    {"torso": ("pelvis", "spine1", "spine2", "spine3"), "arm_l": ("left_elbow", "left_wrist"),
+     "arm_r": ("right_elbow", "right_wrist"), "leg_l": ("left_knee", "left_ankle"),
+     "leg_r": ("right_knee", "right_ankle")},
+)
 #: Weight of a known height: pixels per metre of height error (1 cm costs like 5 px).
 HEIGHT_PX_PER_M = 500.0
 #: Weight of a known camera-to-person distance (pelvis depth): pixels per metre (10 cm cost 10 px).
@@ -297,7 +306,8 @@ def _hinge_residual(rotation: np.ndarray, hinge: tuple[np.ndarray, bool]) -> tup
 class _Collisions:
     """No body self-intersection, by proxy spheres on the limbs and the torso.
 
-    (For the open-body skeleton; other skeletons go without it, said in the log.)
+    (For open-body and SMPL-family skeletons, :data:`COLLISION_GROUPS`; others go
+    without it, said in the log.)
     Each proxy is the sphere inscribed in the body at the centre of the flesh a
     joint moves most (its radius the distance to the nearest skin vertex, at
     rest), carried by that joint; proxies of a body at rest do not touch. Arms
@@ -308,12 +318,10 @@ class _Collisions:
     def __init__(self, prob: _Problem):
         names = prob.names
         self.prob = prob
-        groups = {"torso": ("pelvis", "spine_01", "spine_02", "spine_03"),
-                  "arm_l": ("lowerarm_l", "hand_l"), "arm_r": ("lowerarm_r", "hand_r"),
-                  "leg_l": ("calf_l", "foot_l"), "leg_r": ("calf_r", "foot_r")}
-        if not all(j in names for g in groups.values() for j in g):
-            log.info("no self-intersection term for this skeleton: it lacks the open-body joints %s",
-                     sorted(j for g in groups.values() for j in g if j not in names))
+        groups = next((g for g in COLLISION_GROUPS if all(j in names for part in g.values() for j in part)), None)
+        if groups is None:
+            log.info("no self-intersection term for this skeleton: it has neither open-body's nor SMPL's "
+                     "torso, forearm, hand, calf and foot joints")
             self.pairs = np.zeros((0, 2), int)
             self.joints = np.zeros(0, int)
             self.offsets = np.zeros((0, 3))
