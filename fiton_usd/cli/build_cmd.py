@@ -29,24 +29,23 @@ log = logging.getLogger(__name__)
 HELP = "build an avatar asset from one photo: detect, fit, write the stage, fit.json and an overlay"
 
 
-def _height(text: str) -> float:
-    m = re.fullmatch(r"([0-9.]+)\s*(m|cm)", text.strip())
-    if not m:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a height; give metres or centimetres, e.g. 1.72m")
-    value = float(m.group(1)) / (100.0 if m.group(2) == "cm" else 1.0)
-    if not 0.5 <= value <= 2.6:
-        raise argparse.ArgumentTypeError(f"height {text!r} is outside 0.5-2.6 m")
-    return value
+def _metres(what: str, low: float, high: float, example: str):
+    """An argparse type reading ``1.72m`` or ``172cm`` as metres, within ``low``-``high``."""
+
+    def parse(text: str) -> float:
+        m = re.fullmatch(r"([0-9.]+)\s*(m|cm)", text.strip())
+        if not m:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a {what}; give metres or centimetres, e.g. {example}")
+        value = float(m.group(1)) / (100.0 if m.group(2) == "cm" else 1.0)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{what} {text!r} is outside {low:g}-{high:g} m")
+        return value
+
+    return parse
 
 
-def _distance(text: str) -> float:
-    m = re.fullmatch(r"([0-9.]+)\s*(m|cm)", text.strip())
-    if not m:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a distance; give metres or centimetres, e.g. 3.2m")
-    value = float(m.group(1)) / (100.0 if m.group(2) == "cm" else 1.0)
-    if not 0.3 <= value <= 100.0:
-        raise argparse.ArgumentTypeError(f"distance {text!r} is outside 0.3-100 m")
-    return value
+_height = _metres("height", 0.5, 2.6, "1.72m")
+_distance = _metres("distance", 0.3, 100.0, "3.2m")
 
 
 def _fit_face(model, head, fit, obs):
