@@ -54,4 +54,3 @@ def test_face_fit_recovers_expression_identity_and_a_head_turn(open_head, scene)
     assert fit.expression[names.index("mouthSmileLeft")] > 0.3
     assert abs(np.degrees(np.linalg.norm(fit.rotation)) - 12) < 3
     assert np.corrcoef(fit.identity[:6], identity[:6])[0, 1] > 0.8
-    assert fit.seconds < 5

@@ -11,6 +11,7 @@ import numpy as np
 log = logging.getLogger(__name__)
 
 __all__ = [
+    "add_observation_inputs",
     "subcommand", "image_size", "variant_selection", "float_list", "key_values",
     "phenotype_values", "resolve_phenotype",
 ]
@@ -20,6 +21,13 @@ def subcommand(sub: argparse._SubParsersAction, name: str, summary: str) -> argp
     """A subcommand parser whose ``--help`` shows every default."""
     return sub.add_parser(name, help=summary, description=summary + ".",
                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+
+
+def add_observation_inputs(p: argparse.ArgumentParser) -> None:
+    """The options that stand in for the detector: ``--keypoints``, ``--mask``, ``--person``."""
+    p.add_argument("--keypoints", metavar="FILE", help="OpenPose or COCO keypoint JSON instead of the detector")
+    p.add_argument("--mask", metavar="FILE", help="person mask image instead of the detector's")
+    p.add_argument("--person", type=int, help="which person of a --keypoints file (default: the largest)")
 
 
 def image_size(text: str) -> tuple[int, int]:

@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 from ..errors import InputError
-from ._args import subcommand
+from ._args import add_observation_inputs, subcommand
 
 log = logging.getLogger(__name__)
 
@@ -86,9 +86,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                         "where the photo has one. Fixes the body's scale, like --height")
     p.add_argument("--model", default="open-body", help="body model name or official model file")
     p.add_argument("--head", metavar="MODEL", help="stitch a separate head (open-head or a FLAME file)")
-    p.add_argument("--keypoints", metavar="FILE", help="OpenPose or COCO keypoint JSON instead of the detector")
-    p.add_argument("--mask", metavar="FILE", help="person mask image instead of the detector's")
-    p.add_argument("--person", type=int, help="which person of a --keypoints file (default: the largest)")
+    add_observation_inputs(p)
     return p
 
 

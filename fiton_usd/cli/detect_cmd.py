@@ -7,7 +7,7 @@ import json
 import logging
 from pathlib import Path
 
-from ._args import subcommand
+from ._args import add_observation_inputs, subcommand
 
 log = logging.getLogger(__name__)
 
@@ -17,9 +17,7 @@ HELP = "detect the person in a photo: BODY_25 keypoints, mask, face landmarks, a
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subcommand(sub, "detect", HELP)
     p.add_argument("photo", metavar="PHOTO", help="JPEG, PNG, TIFF or EXR photo")
-    p.add_argument("--keypoints", metavar="FILE", help="OpenPose or COCO keypoint JSON instead of the detector")
-    p.add_argument("--mask", metavar="FILE", help="person mask image instead of the detector's")
-    p.add_argument("--person", type=int, help="which person of a --keypoints file (default: the largest)")
+    add_observation_inputs(p)
     p.add_argument("--out", required=True, help="folder for keypoints.json, mask.png, face.json, overlay.png")
     return p
 
