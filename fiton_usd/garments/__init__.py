@@ -1,0 +1,8 @@
+"""Garments: block patterns, meshing, XPBD cloth draping, fitting to avatars, skinning.
+
+See ``_types`` for the data passed between the stages.
+"""
+
+from ._types import CATEGORIES, BodySurface,, SLOTS, ClothMesh, Fabric, FittedGarment, Garment, GarmentInfo
+
+__all__ = ["BodySurface", "CATEGORIES", "SLOTS", "ClothMesh", "Fabric", "FittedGarment", "Garment", "GarmentInfo"]

@@ -1,0 +1,175 @@
+"""The plain data that passes between the garment stages (no ``pxr`` here).
+
+::
+
+    Pattern (pattern.py, JSON)  ──mesher.mesh_pattern──▶  ClothMesh (flat panels, seams to sew)
+    ClothMesh ──placement.place──▶ ClothMesh placed around a body
+              ──sim.simulate────▶ draped points ──mesher.weld──▶ Garment (catalogue asset)
+    Garment ──fit.fit_garment (regression | surface | drape)──▶ FittedGarment (per avatar)
+
+Units: metres, Y up, +Z forward (the body models' frame); pattern files are in cm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["CATEGORIES", "SLOTS", "Fabric", "GarmentInfo", "ClothMesh", "Garment", "FittedGarment", "BodySurface"]
+
+#: DeepFashion2's 13 clothing categories.
+CATEGORIES = (
+    "short_sleeve_top", "long_sleeve_top", "short_sleeve_outwear", "long_sleeve_outwear", "vest", "sling",
+    "shorts", "trousers", "skirt", "short_sleeve_dress", "long_sleeve_dress", "vest_dress", "sling_dress",
+)
+#: Garment slots of a look, each a variant set; a ``full`` garment excludes ``top`` and ``bottom``.
+SLOTS = ("top", "bottom", "full", "outer")
+
+
+@dataclass(frozen=True)
+class Fabric:
+    """Mechanical and optical properties of a fabric (SI units).
+
+    Attributes:
+        name: a label (``cotton jersey``).
+        stretch: in-plane stretch stiffness, N/m (Young's modulus × thickness).
+        shear: in-plane shear stiffness, N/m.
+        bend: bending stiffness, N·m.
+        density: areal density, kg/m².
+        thickness: m; the collision margin of the cloth against the body and itself.
+        friction: Coulomb friction coefficient against the body.
+    """
+
+    name: str = "cotton"
+    stretch: float = 2000.0
+    shear: float = 200.0
+    bend: float = 2e-6
+    density: float = 0.18
+    thickness: float = 0.001
+    friction: float = 0.4
+
+
+@dataclass(frozen=True)
+class GarmentInfo:
+    """Catalogue metadata of a garment (``FitOnGarmentAPI`` on the asset root).
+
+    Attributes:
+        id: asset id and prim name (``tshirt``), a valid USD identifier.
+        name: display name.
+        category: one of :data:`CATEGORIES`.
+        slot: one of :data:`SLOTS`.
+        layer: stacking order, 0 next to the skin; outer layers are fitted over lower ones.
+        size: size label (``M``).
+        colour: linear RGB base colour in [0, 1].
+        texture: optional texture file (relative to the pattern) mapped by the pattern UVs.
+    """
+
+    id: str
+    name: str
+    category: str
+    slot: str
+    layer: int = 0
+    size: str = "M"
+    colour: tuple[float, float, float] = (0.5, 0.5, 0.5)
+    texture: str | None = None
+
+
+@dataclass
+class ClothMesh:
+    """A triangle mesh of cloth and the flat pattern it was cut from.
+
+    Attributes:
+        points: ``(V, 3) float64`` metres: current positions.
+        triangles: ``(F, 3) int64`` vertex ids, counter-clockwise seen from outside the garment.
+        rest_xy: ``(F, 3, 2) float64`` metres: each triangle corner's position in its flat
+            panel. The rest geometry (edge lengths, areas) and the UVs both come from it;
+            it is face-varying, so a welded mesh keeps each panel's own coordinates.
+        face_panel: ``(F,) int64`` index into ``panel_names`` of each triangle.
+        panel_names: panel names in pattern order.
+        seams: ``(S, 2) int64`` vertex pairs to be sewn (zero rest length); empty once welded.
+        attachments: name (``waist``, ``collar``) → vertex ids held near where they were
+            placed while the garment settles, then released.
+    """
+
+    points: np.ndarray
+    triangles: np.ndarray
+    rest_xy: np.ndarray
+    face_panel: np.ndarray
+    panel_names: tuple[str, ...]
+    seams: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
+    attachments: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+@dataclass
+class Garment:
+    """A catalogue garment: a welded cloth mesh draped on the template body, and what made it.
+
+    Attributes:
+        info: metadata.
+        fabric: the fabric it is simulated with.
+        mesh: the welded :class:`ClothMesh`; ``mesh.points`` is the drape on the template
+            body in its rest pose.
+        template: body the drape was made on (``open-body``: shape zero, rest pose).
+        pattern: path of the pattern file, or ``None`` for an imported mesh.
+        regression: ``regression`` fitting data (see ``fit``), or ``None`` before training.
+    """
+
+    info: GarmentInfo
+    fabric: Fabric
+    mesh: ClothMesh
+    template: str = "open-body"
+    pattern: str | None = None
+    regression: dict | None = None
+
+    @property
+    def uv(self) -> np.ndarray:
+        """``(F, 3, 2) float32`` face-varying texture coordinates: pattern metres (1 UV unit = 1 m)."""
+        return self.mesh.rest_xy.astype(np.float32)
+
+
+@dataclass
+class FittedGarment:
+    """A garment fitted to one avatar, in the avatar's rest (bind) pose.
+
+    Attributes:
+        garment: the catalogue garment (topology, UVs, material come from it).
+        points: ``(V, 3) float32`` metres, skeleton space of the avatar.
+        joint_indices / joint_weights: ``(V, n)`` skin influences into ``joint_names``
+            (rows sum to 1).
+        joint_names: the avatar's joint names the indices refer to.
+        method: ``regression``, ``surface`` or ``drape``.
+        figures: what the fit reports (seconds, vertices inside the body, …).
+    """
+
+    garment: Garment
+    points: np.ndarray
+    joint_indices: np.ndarray
+    joint_weights: np.ndarray
+    joint_names: tuple[str, ...]
+    method: str
+    figures: dict = field(default_factory=dict)
+
+
+@dataclass
+class BodySurface:
+    """The body a garment is draped on or fitted to, in its rest (bind) pose.
+
+    Attributes:
+        points: ``(V, 3) float64`` metres.
+        triangles: ``(F, 3) int64`` (quads split), counter-clockwise from outside.
+        joint_names / parents: the skeleton; ``rest_joints (J, 3) float64`` world positions.
+        joint_indices / joint_weights: ``(V, n)`` skin influences (rows sum to 1).
+        model: ``open-body`` or the official model file it came from.
+        shape: ``(k,) float64`` shape coefficients (β) of the body model.
+    """
+
+    points: np.ndarray
+    triangles: np.ndarray
+    joint_names: tuple[str, ...]
+    parents: np.ndarray
+    rest_joints: np.ndarray
+    joint_indices: np.ndarray
+    joint_weights: np.ndarray
+    model: str = "open-body"
+    shape: np.ndarray = field(default_factory=lambda: np.zeros(0))
