@@ -3,6 +3,6 @@
 See ``_types`` for the data passed between the stages.
 """
 
-from ._types import CATEGORIES, BodySurface,, SLOTS, ClothMesh, Fabric, FittedGarment, Garment, GarmentInfo
+from ._types import CATEGORIES, SLOTS, BodySurface, ClothMesh, Fabric, FittedGarment, Garment, GarmentInfo
 
-__all__ = ["BodySurface", "CATEGORIES", "SLOTS", "ClothMesh", "Fabric", "FittedGarment", "Garment", "GarmentInfo"]
+__all__ = ["CATEGORIES", "SLOTS", "BodySurface", "ClothMesh", "Fabric", "FittedGarment", "Garment", "GarmentInfo"]
