@@ -1,0 +1,206 @@
+"""Fitting a catalogue garment to an avatar of any shape: ``regression``, ``surface`` or ``drape``.
+
+The three methods, fastest first:
+
+``regression``
+    The paper's baseline: the template drape scaled per axis about its centre
+    and translated, scale and translation ``(6,)`` regressed linearly from the
+    body's shape coefficients. Trained per garment by
+    ``tools/train_garment_regression.py`` on drapes over sampled bodies and stored
+    with the garment (``Garment.regression``). No collision handling.
+``surface`` (default)
+    Each garment vertex is bound to the template body surface (closest triangle,
+    barycentric coordinates, offset in the triangle's frame), carried to the new
+    body (same topology: open-body's shape space), then settled by a short XPBD
+    relax with the garment's own rest lengths and body collisions.
+``drape``
+    The full simulation of the garment's pattern on the new body: the reference
+    the other two are measured against (``tools/eval_garments.py``).
+
+Every method ends the same way: skin weights transferred from the body
+(``skinning.transfer_weights``) so the garment follows the avatar's skeleton.
+Outer layers are fitted over the inner ones given in ``under``: those join the
+body as collision surfaces.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ._types import BodySurface, FittedGarment, Garment
+from .body import TEMPLATE_MODEL, model_body, template_body
+
+log = logging.getLogger(__name__)
+
+__all__ = ["METHODS", "SurfaceBinding", "fit_garment", "bind_to_surface", "carry_binding",
+           "regression_transform", "fit_scale_translation", "inside_fraction"]
+
+METHODS = ("surface", "regression", "drape")
+#: Depth beyond which a garment vertex counts as inside the body (issue 6: 1 mm).
+INSIDE_DEPTH = 1e-3
+#: Steps of the XPBD relax after the surface transfer.
+SURFACE_RELAX_STEPS = 30
+
+
+@dataclass
+class SurfaceBinding:
+    """Garment vertices bound to a body surface.
+
+    Attributes:
+        triangle: ``(G,) int64`` body triangle of each garment vertex.
+        barycentric: ``(G, 3) float64`` coordinates of the closest point in it.
+        offset: ``(G, 3) float64`` metres: the vertex relative to that point, in the
+            triangle's frame (edge direction, in-plane normal, face normal).
+    """
+
+    triangle: np.ndarray
+    barycentric: np.ndarray
+    offset: np.ndarray
+
+
+def _triangle_frames(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """``(F, 3, 3)`` orthonormal frames, rows: first edge, in-plane perpendicular, face normal."""
+    a, b, c = (points[triangles[:, k]] for k in range(3))
+    e1 = b - a
+    n = np.cross(e1, c - a)
+    e1 /= np.maximum(np.linalg.norm(e1, axis=1, keepdims=True), 1e-12)
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    e2 = np.cross(n, e1)
+    return np.stack([e1, e2, n], axis=1)
+
+
+def bind_to_surface(points: np.ndarray, body_points: np.ndarray, body_triangles: np.ndarray) -> SurfaceBinding:
+    """Bind ``points (G, 3)`` to the closest points of the body surface ``(V, 3)``, ``(F, 3)``."""
+    from .skinning import closest_points
+
+    tri, bary, _, closest = closest_points(points, body_points, body_triangles)
+    frames = _triangle_frames(body_points, body_triangles)[tri]
+    offset = np.einsum("gij,gj->gi", frames, points - closest)
+    return SurfaceBinding(np.asarray(tri, dtype=np.int64), np.asarray(bary, dtype=np.float64), offset)
+
+
+def carry_binding(binding: SurfaceBinding, body_points: np.ndarray, body_triangles: np.ndarray) -> np.ndarray:
+    """Garment points ``(G, 3)`` on a body of the binding's topology: closest point plus framed offset."""
+    corners = body_points[body_triangles[binding.triangle]]  # (G, 3, 3)
+    base = np.einsum("gk,gkd->gd", binding.barycentric, corners)
+    frames = _triangle_frames(body_points, body_triangles)[binding.triangle]
+    return base + np.einsum("gij,gi->gj", frames, binding.offset)
+
+
+def fit_scale_translation(source: np.ndarray, target: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """Least-squares per-axis scale and translation ``(6,)`` taking ``source`` to ``target`` (both ``(G, 3)``).
+
+    ``target ≈ scale * (source - centre) + centre + translation``.
+    """
+    s0 = source - centre
+    d = target - centre
+    s0c = s0 - s0.mean(axis=0)
+    scale = (s0c * (d - d.mean(axis=0))).sum(axis=0) / np.maximum((s0c**2).sum(axis=0), 1e-12)
+    translation = d.mean(axis=0) - scale * s0.mean(axis=0)
+    return np.concatenate([scale, translation])
+
+
+def regression_transform(regression: dict, shape: np.ndarray) -> np.ndarray:
+    """Scale and translation ``(6,)`` the trained regression gives for body ``shape (k,)``."""
+    k = int(regression["shape_dims"])
+    coef = np.asarray(regression["coef"], dtype=np.float64)  # (k + 1, 6)
+    beta = np.zeros(k)
+    shape = np.asarray(shape, dtype=np.float64).ravel()
+    beta[: min(k, len(shape))] = shape[:k]
+    return np.concatenate([[1.0], beta]) @ coef
+
+
+def inside_fraction(points: np.ndarray, collider, depth: float = INSIDE_DEPTH) -> float:
+    """Share of ``points (G, 3)`` more than ``depth`` metres inside the collider's surface."""
+    distance = collider.signed_distance(points)[0]
+    return float(np.mean(distance < -depth))
+
+
+def _collider(body: BodySurface, under):
+    """The body and the inner layers ``under`` as one collision surface."""
+    from .collision import BodyCollider
+
+    vertices = [body.points]
+    triangles = [body.triangles]
+    offset = len(body.points)
+    for inner in under:
+        vertices.append(np.asarray(inner.points, dtype=np.float64))
+        triangles.append(inner.garment.mesh.triangles + offset)
+        offset += len(inner.points)
+    return BodyCollider(np.concatenate(vertices), np.concatenate(triangles))
+
+
+def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface", under=(),
+                relax_steps: int = SURFACE_RELAX_STEPS) -> FittedGarment:
+    """Fit ``garment`` to ``body`` (rest pose) and skin it to the body's skeleton.
+
+    Args:
+        garment: a catalogue garment (draped on the template body).
+        body: the avatar's body (``usd.look.read_body`` or ``body.body_of_shape``).
+        method: one of :data:`METHODS`.
+        under: already fitted inner layers (:class:`FittedGarment`), collided against.
+        relax_steps: XPBD steps after the ``surface`` transfer.
+
+    Returns:
+        :class:`FittedGarment` with ``figures``: ``seconds``, ``inside_share`` (vertices
+        more than 1 mm inside the body or an inner layer), ``method``.
+
+    Raises:
+        InputError: an unknown method; ``regression`` on an untrained garment;
+            ``surface``/``regression`` on a body outside open-body's shape space;
+            ``drape`` on an imported garment (no pattern).
+    """
+    from .sim import relax
+    from .skinning import transfer_weights
+
+    if method not in METHODS:
+        raise InputError(f"fitting method {method!r}: choose one of {', '.join(METHODS)}")
+    started = time.perf_counter()
+    shaped = model_body(body)
+    if method in ("surface", "regression") and shaped is None:
+        raise InputError(f"garment {garment.info.id!r}: the {method} fit needs an {TEMPLATE_MODEL} avatar "
+                         f"(this one is {body.model!r}); use --method drape")
+    collider = _collider(body, under)
+    figures: dict = {}
+    if method == "regression":
+        if not garment.regression:
+            raise InputError(f"garment {garment.info.id!r} has no trained regression; run "
+                             "tools/train_garment_regression.py or use --method surface")
+        st = regression_transform(garment.regression, body.shape)
+        centre = np.asarray(garment.regression["centre"], dtype=np.float64)
+        points = st[:3] * (garment.mesh.points - centre) + centre + st[3:]
+    elif method == "surface":
+        template = template_body()
+        binding = bind_to_surface(garment.mesh.points, template.points, template.triangles)
+        points = carry_binding(binding, shaped.points, shaped.triangles)
+        if relax_steps > 0:
+            points = relax(points, garment.mesh, garment.fabric, collider, steps=relax_steps)
+    else:
+        from .build import drape_pattern
+        from .pattern import load_pattern
+
+        if garment.pattern is None:
+            raise InputError(f"garment {garment.info.id!r} was imported, not cut from a pattern: it cannot be "
+                             "draped; use --method surface")
+        cloth, result = drape_pattern(load_pattern(garment.pattern), body, collider=collider)
+        if cloth.triangles.shape != garment.mesh.triangles.shape or \
+                not np.array_equal(cloth.triangles, garment.mesh.triangles):
+            raise InputError(f"garment {garment.info.id!r}: its pattern {garment.pattern} no longer meshes to the "
+                             "catalogue topology; rebuild it with `fiton garment build`")
+        points = cloth.points
+        figures["sim_steps"] = result.steps
+    points = np.asarray(points, dtype=np.float64)
+    indices, weights = transfer_weights(points, garment.mesh.triangles, body)
+    figures["inside_share"] = inside_fraction(points, collider)
+    figures["seconds"] = time.perf_counter() - started
+    figures["method"] = method
+    log.info("fitted %s by %s in %.2f s (%.2f%% inside)", garment.info.id, method, figures["seconds"],
+             100 * figures["inside_share"])
+    return FittedGarment(garment=garment, points=points.astype(np.float32), joint_indices=indices,
+                         joint_weights=weights, joint_names=tuple(body.joint_names), method=method,
+                         figures=figures)
