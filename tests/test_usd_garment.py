@@ -1,0 +1,122 @@
+"""Garment assets: the stage written for a catalogue garment, read back, validated, listed."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from pxr import Usd, UsdGeom, UsdShade
+
+from fiton_usd.cli.main import main
+from fiton_usd.errors import InputError
+from fiton_usd.garments import ClothMesh, Fabric, Garment, GarmentInfo
+from fiton_usd.imageio import write_image
+from fiton_usd.usd.garment import get_garment, list_garments, read_garment, write_garment
+from fiton_usd.usd.validate import validate_stage
+
+
+def tube_garment(garment_id="tshirt", *, slot="top", category="short_sleeve_top", layer=0, around=16, along=6,
+                 radius=0.2, y=(1.0, 1.45), texture=None, regression=None) -> Garment:
+    """A closed-around, open-ended tube about the Y axis: two panels (front, back), face-varying UVs."""
+    angles = np.linspace(0, 2 * np.pi, around, endpoint=False)
+    heights = np.linspace(y[0], y[1], along)
+    a, h = np.meshgrid(angles, heights)
+    points = np.stack([radius * np.sin(a), h, radius * np.cos(a)], axis=-1).reshape(-1, 3)
+    tris, rest = [], []
+    for r in range(along - 1):
+        for c in range(around):
+            i, j = r * around + c, r * around + (c + 1) % around
+            # flat panel coordinates: arc length around (the seam column unwrapped), height (1 UV unit = 1 m)
+            u0, u1 = radius * angles[c], radius * (angles[c] + 2 * np.pi / around)
+            v0, v1 = heights[r], heights[r + 1]
+            tris += [[i, j, j + around], [i, j + around, i + around]]
+            rest += [[[u0, v0], [u1, v0], [u1, v1]], [[u0, v0], [u1, v1], [u0, v1]]]
+    tris, rest = np.array(tris), np.array(rest)
+    face_panel = (np.arange(len(tris)) // 2 % around >= around // 2).astype(np.int64)
+    mesh = ClothMesh(points=points, triangles=tris, rest_xy=rest, face_panel=face_panel,
+                     panel_names=("front", "back"), attachments={"hem": np.arange(around)})
+    info = GarmentInfo(id=garment_id, name=garment_id.title(), category=category, slot=slot, layer=layer,
+                       size="M", colour=(0.2, 0.3, 0.6), texture=texture)
+    return Garment(info=info, fabric=Fabric(name="jersey", stretch=1500.0), mesh=mesh, pattern=None,
+                   regression=regression)
+
+
+def test_garment_asset_round_trips_through_write_and_read(tmp_path):
+    regression = {"scale": np.arange(6, dtype=np.float32).reshape(2, 3), "shapes": 10}
+    garment = tube_garment(regression=regression)
+    path = write_garment(garment, tmp_path / "tshirt")
+    assert path == tmp_path / "tshirt" / "tshirt.usda"
+    back = read_garment(path)
+    assert back.info == garment.info
+    assert back.fabric == garment.fabric and back.template == "open-body" and back.pattern is None
+    np.testing.assert_allclose(back.mesh.points, garment.mesh.points, atol=1e-6)  # float32 in the file
+    np.testing.assert_array_equal(back.mesh.triangles, garment.mesh.triangles)
+    np.testing.assert_allclose(back.uv, garment.uv)
+    np.testing.assert_array_equal(back.mesh.face_panel, garment.mesh.face_panel)
+    assert back.mesh.panel_names == ("front", "back")
+    np.testing.assert_array_equal(back.mesh.attachments["hem"], np.arange(16))
+    assert back.regression["shapes"] == 10 and back.regression["scale"].dtype == np.float32
+    np.testing.assert_array_equal(back.regression["scale"], regression["scale"])
+
+
+def test_garment_stage_is_a_component_with_its_metadata_and_material(tmp_path):
+    path = write_garment(tube_garment(), tmp_path)
+    stage = Usd.Stage.Open(str(path))
+    root = stage.GetDefaultPrim()
+    assert root.GetPath().pathString == "/tshirt" and Usd.ModelAPI(root).GetKind() == "component"
+    assert root.HasAPI("FitOnGarmentAPI") and root.GetAttribute("fiton:garment:slot").Get() == "top"
+    assert json.loads(root.GetAttribute("fiton:garment:fabric").Get())["stretch"] == 1500.0
+    assert UsdGeom.GetStageUpAxis(stage) == "Y" and UsdGeom.GetStageMetersPerUnit(stage) == 1.0
+    cloth = UsdGeom.Mesh(stage.GetPrimAtPath("/tshirt/Cloth"))
+    assert cloth.GetDoubleSidedAttr().Get() is True
+    assert UsdGeom.PrimvarsAPI(cloth).GetPrimvar("st").GetInterpolation() == "faceVarying"
+    material, _ = UsdShade.MaterialBindingAPI(cloth.GetPrim()).ComputeBoundMaterial()
+    assert material.GetPath().pathString == "/tshirt/Looks/Fabric"
+    hint = UsdGeom.ModelAPI(root).GetExtentsHint()
+    assert hint[0][1] == pytest.approx(1.0) and hint[1][1] == pytest.approx(1.45)
+
+
+def test_garment_texture_is_copied_beside_the_asset_and_resolves(tmp_path):
+    write_image(tmp_path / "src" / "stripes.png", np.full((8, 8, 3), 0.5, dtype=np.float32))
+    garment = tube_garment(texture=str(tmp_path / "src" / "stripes.png"))
+    path = write_garment(garment, tmp_path / "out")
+    assert (tmp_path / "out" / "tshirt_stripes.png").is_file()
+    back = read_garment(path)
+    assert back.info.texture == str(tmp_path / "out" / "tshirt_stripes.png")
+    assert main(["validate", str(path)]) == 0
+
+
+def test_garment_asset_passes_fiton_validate_and_usds_own_validators(tmp_path, capsys):
+    path = write_garment(tube_garment(), tmp_path)
+    assert main(["validate", str(path), "--strict"]) == 0, capsys.readouterr().out
+    # usdchecker's validators (UsdValidation, which replaced its ComplianceChecker) find nothing either
+    assert validate_stage(Usd.Stage.Open(str(path))) == []
+
+
+def test_invalid_garment_metadata_is_refused_with_the_choices(tmp_path):
+    bad = tube_garment(category="top")
+    with pytest.raises(InputError, match="category 'top' is not one of short_sleeve_top"):
+        write_garment(bad, tmp_path)
+    with pytest.raises(InputError, match="slot 'upper'"):
+        write_garment(tube_garment(slot="upper"), tmp_path)
+    with pytest.raises(InputError, match="not a valid USD prim name"):
+        write_garment(tube_garment("t-shirt"), tmp_path)
+    assert not list(tmp_path.iterdir())
+
+
+def test_catalogue_lists_its_garments_and_names_them_in_errors(tmp_path, monkeypatch, capsys):
+    write_garment(tube_garment("tshirt"), tmp_path / "tshirt")
+    write_garment(tube_garment("trousers", slot="bottom", category="trousers"), tmp_path / "trousers")
+    (tmp_path / "notes.usda").write_text("#usda 1.0\ndef Xform \"Other\" {}\n")
+    assert [g.id for g in list_garments(tmp_path)] == ["trousers", "tshirt"]
+    monkeypatch.setenv("FITON_CATALOG", str(tmp_path))
+    garment, path = get_garment("trousers")
+    assert garment.info.slot == "bottom" and path == tmp_path / "trousers" / "trousers.usda"
+    with pytest.raises(InputError, match="no garment 'jacket'.*garments there: trousers, tshirt"):
+        get_garment("jacket")
+    assert main(["garment", "list", "--json"]) == 0
+    listed = json.loads(capsys.readouterr().out)
+    assert [g["id"] for g in listed["garments"]] == ["trousers", "tshirt"]
+    assert main(["garment", "list", "--catalog", str(tmp_path / "empty")]) == 0
+    assert "no garments" in capsys.readouterr().out
