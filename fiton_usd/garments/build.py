@@ -48,7 +48,7 @@ def drape_pattern(pattern, body: BodySurface, *, resolution_cm: float | None = N
                      face_panel=placed.face_panel, panel_names=placed.panel_names, seams=placed.seams,
                      attachments=placed.attachments)
     welded, _ = weld(sewn)
-    welded.points = relax(welded.points, welded, pattern.fabric, collider, steps=WELD_RELAX_STEPS)
+    welded.points = relax(welded.points, welded, pattern.fabric, collider, steps=WELD_RELAX_STEPS).points
     log.info("draped %s: %d vertices, %d steps, %.1f s", pattern.info.id, len(welded.points), result.steps,
              time.perf_counter() - started)
     return welded, result

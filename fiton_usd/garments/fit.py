@@ -25,6 +25,7 @@ body as collision surfaces.
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from dataclasses import dataclass
@@ -38,7 +39,7 @@ from .body import TEMPLATE_MODEL, model_body, template_body
 log = logging.getLogger(__name__)
 
 __all__ = ["METHODS", "SurfaceBinding", "fit_garment", "bind_to_surface", "carry_binding",
-           "regression_transform", "fit_scale_translation", "inside_fraction"]
+           "regression_transform", "fit_scale_translation", "inside_fraction", "template_binding"]
 
 METHODS = ("surface", "regression", "drape")
 #: Depth beyond which a garment vertex counts as inside the body (issue 6: 1 mm).
@@ -135,6 +136,27 @@ def _collider(body: BodySurface, under):
     return BodyCollider(np.concatenate(vertices), np.concatenate(triangles))
 
 
+@functools.lru_cache(maxsize=16)
+def _template_data(garment_id: str, points_bytes: bytes, triangles_bytes: bytes):
+    """Binding to the template body and skin weights of a catalogue garment (both shape-independent)."""
+    from .skinning import transfer_weights
+
+    points = np.frombuffer(points_bytes, dtype=np.float64).reshape(-1, 3)
+    triangles = np.frombuffer(triangles_bytes, dtype=np.int64).reshape(-1, 3)
+    template = template_body()
+    binding = bind_to_surface(points, template.points, template.triangles)
+    # open-body's skin weights are the same for every shape, so the template's transfer holds for all
+    indices, weights = transfer_weights(points, triangles, template)
+    return binding, indices, weights
+
+
+def template_binding(garment: Garment):
+    """``(SurfaceBinding, joint_indices, joint_weights)`` of ``garment`` on the template body (cached)."""
+    points = np.ascontiguousarray(garment.mesh.points, dtype=np.float64)
+    triangles = np.ascontiguousarray(garment.mesh.triangles, dtype=np.int64)
+    return _template_data(garment.info.id, points.tobytes(), triangles.tobytes())
+
+
 def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface", under=(),
                 relax_steps: int = SURFACE_RELAX_STEPS) -> FittedGarment:
     """Fit ``garment`` to ``body`` (rest pose) and skin it to the body's skeleton.
@@ -147,8 +169,9 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
         relax_steps: XPBD steps after the ``surface`` transfer.
 
     Returns:
-        :class:`FittedGarment` with ``figures``: ``seconds``, ``inside_share`` (vertices
-        more than 1 mm inside the body or an inner layer), ``method``.
+        :class:`FittedGarment` with ``figures``: ``fit_seconds`` (placing the
+        garment), ``seconds`` (with skinning and checks), ``inside_share``
+        (vertices more than 1 mm inside the body or an inner layer), ``method``.
 
     Raises:
         InputError: an unknown method; ``regression`` on an untrained garment;
@@ -160,46 +183,53 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
 
     if method not in METHODS:
         raise InputError(f"fitting method {method!r}: choose one of {', '.join(METHODS)}")
-    started = time.perf_counter()
     shaped = model_body(body)
     if method in ("surface", "regression") and shaped is None:
         raise InputError(f"garment {garment.info.id!r}: the {method} fit needs an {TEMPLATE_MODEL} avatar "
                          f"(this one is {body.model!r}); use --method drape")
-    collider = _collider(body, under)
+    if method == "regression" and not garment.regression:
+        raise InputError(f"garment {garment.info.id!r} has no trained regression; run "
+                         "tools/train_garment_regression.py or use --method surface")
+    if method == "drape" and garment.pattern is None:
+        raise InputError(f"garment {garment.info.id!r} was imported, not cut from a pattern: it cannot be "
+                         "draped; use --method surface")
+    started = time.perf_counter()
+    collider = _collider(body, under) if (method != "regression" or under) else None
     figures: dict = {}
+    indices = weights = None
     if method == "regression":
-        if not garment.regression:
-            raise InputError(f"garment {garment.info.id!r} has no trained regression; run "
-                             "tools/train_garment_regression.py or use --method surface")
         st = regression_transform(garment.regression, body.shape)
         centre = np.asarray(garment.regression["centre"], dtype=np.float64)
         points = st[:3] * (garment.mesh.points - centre) + centre + st[3:]
     elif method == "surface":
-        template = template_body()
-        binding = bind_to_surface(garment.mesh.points, template.points, template.triangles)
+        binding, indices, weights = template_binding(garment)
+        started = time.perf_counter()  # the binding is made once per garment, not per fit
         points = carry_binding(binding, shaped.points, shaped.triangles)
         if relax_steps > 0:
-            points = relax(points, garment.mesh, garment.fabric, collider, steps=relax_steps)
+            points = relax(points, garment.mesh, garment.fabric, collider, steps=relax_steps).points
     else:
         from .build import drape_pattern
         from .pattern import load_pattern
 
-        if garment.pattern is None:
-            raise InputError(f"garment {garment.info.id!r} was imported, not cut from a pattern: it cannot be "
-                             "draped; use --method surface")
         cloth, result = drape_pattern(load_pattern(garment.pattern), body, collider=collider)
-        if cloth.triangles.shape != garment.mesh.triangles.shape or \
-                not np.array_equal(cloth.triangles, garment.mesh.triangles):
+        if not np.array_equal(cloth.triangles, garment.mesh.triangles):
             raise InputError(f"garment {garment.info.id!r}: its pattern {garment.pattern} no longer meshes to the "
                              "catalogue topology; rebuild it with `fiton garment build`")
         points = cloth.points
         figures["sim_steps"] = result.steps
+    figures["fit_seconds"] = time.perf_counter() - started
     points = np.asarray(points, dtype=np.float64)
-    indices, weights = transfer_weights(points, garment.mesh.triangles, body)
+    if indices is None:
+        if method == "regression":
+            _, indices, weights = template_binding(garment)
+        else:
+            indices, weights = transfer_weights(points, garment.mesh.triangles, body)
+    if collider is None:
+        collider = _collider(body, under)
     figures["inside_share"] = inside_fraction(points, collider)
     figures["seconds"] = time.perf_counter() - started
     figures["method"] = method
-    log.info("fitted %s by %s in %.2f s (%.2f%% inside)", garment.info.id, method, figures["seconds"],
+    log.info("fitted %s by %s in %.2f s (%.2f%% inside)", garment.info.id, method, figures["fit_seconds"],
              100 * figures["inside_share"])
     return FittedGarment(garment=garment, points=points.astype(np.float32), joint_indices=indices,
                          joint_weights=weights, joint_names=tuple(body.joint_names), method=method,
