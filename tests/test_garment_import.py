@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import json
 import re
 from pathlib import Path
 
@@ -76,6 +77,7 @@ def test_an_obj_in_cm_is_detected_as_cm_and_registered(body):
     assert garment.mesh.panel_names == ("imported",) and garment.mesh.seams.shape == (0, 2)
     assert garment.pattern is None and garment.template == "open-body"
     assert report["boundary_edges"] == 2 * fixtures.AROUND  # hem and neckline
+    assert json.loads(json.dumps(report)) == report  # JSON-ready for --json
 
 
 def test_rest_xy_is_the_isometric_layout_of_each_imported_triangle(body):
@@ -324,3 +326,15 @@ def test_randomly_flipped_triangles_are_made_consistent_and_outward(body):
     assert changed == int(flipped.sum())
     np.testing.assert_array_equal(np.sort(out, axis=1), np.sort(triangles, axis=1))
     assert outward_fraction(points, out) == 1.0
+
+
+@pytest.mark.parametrize(("name", "content", "problem"), [
+    ("blank.glb", b"", r"the file is empty \(0 bytes\)"),
+    ("junk.glb", b"not a glb", r"unreadable \.glb file \(\w+Error: .*\); re-export it"),
+    ("junk.usda", b"not a layer", r"unreadable USD file \(.*is not a valid usda layer.*\); check it with usdchecker"),
+])
+def test_unreadable_or_empty_files_are_refused_naming_the_file(body, tmp_path, name, content, problem):
+    path = tmp_path / name
+    path.write_bytes(content)
+    with pytest.raises(InputError, match=re.escape(str(path)) + ".*" + problem):
+        run(path, body)

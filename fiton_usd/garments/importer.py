@@ -168,6 +168,8 @@ def import_garment(path, *, garment_id: str, category: str, slot: str, layer: in
                          f"supported: {', '.join(SUPPORTED_EXTENSIONS)}")
     if not path.is_file():
         raise InputError(f"{str(path)!r}: no such file; give the path of an exported garment mesh")
+    if path.stat().st_size == 0:
+        raise InputError(f"{str(path)!r}: the file is empty (0 bytes); export the garment again")
     if body is None:
         body = template_body()
     raw = _READERS[ext](path)
@@ -665,7 +667,9 @@ def _read_usd(path: Path) -> _RawMesh:
     try:
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as exc:
-        raise InputError(f"{str(path)!r}: unreadable USD file ({exc}); check it with usdchecker") from exc
+        # keep OpenUSD's own words, without its source locations
+        reason = " ".join(re.sub(r"Error in '[^']*' at line \d+ in file \S+ : ", "", str(exc)).split())
+        raise InputError(f"{str(path)!r}: unreadable USD file ({reason}); check it with usdchecker") from exc
     if stage is None:
         raise InputError(f"{str(path)!r}: unreadable USD file; check it with usdchecker")
     mpu = None
