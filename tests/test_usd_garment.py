@@ -120,3 +120,59 @@ def test_catalogue_lists_its_garments_and_names_them_in_errors(tmp_path, monkeyp
     assert [g["id"] for g in listed["garments"]] == ["trousers", "tshirt"]
     assert main(["garment", "list", "--catalog", str(tmp_path / "empty")]) == 0
     assert "no garments" in capsys.readouterr().out
+
+
+def _tube_obj(path, *, around=24, along=10):
+    """An OBJ tube around the template torso, in cm (what a modelling tool might export)."""
+    a, h = np.meshgrid(np.linspace(0, 2 * np.pi, around, endpoint=False), np.linspace(100, 145, along))
+    pts = np.stack([19 * np.sin(a), h, 2 + 19 * np.cos(a)], -1).reshape(-1, 3)
+    lines = [f"v {x:.4f} {y:.4f} {z:.4f}" for x, y, z in pts]
+    for r in range(along - 1):
+        for c in range(around):
+            i, j = r * around + c + 1, r * around + (c + 1) % around + 1
+            lines += [f"f {i} {j} {j + around}", f"f {i} {j + around} {i + around}"]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_fiton_garment_import_then_dress_end_to_end(tmp_path, capsys):
+    catalog = tmp_path / "catalog"
+    argv = ["garment", "import", str(_tube_obj(tmp_path / "tube.obj")), "--id", "tube", "--category", "vest",
+            "--slot", "top", "--units", "cm", "--catalog", str(catalog)]
+    assert main(argv) == 0
+    assert (catalog / "tube" / "tube.usda").is_file() and "240 points" in capsys.readouterr().out
+    assert main(["garment", "list", "--catalog", str(catalog), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["garments"][0]["category"] == "vest"
+    assert main(["avatar", "--name", "Ada", "--out", str(tmp_path / "Ada"), "--texture-size", "16"]) == 0
+    look = tmp_path / "looks" / "Ada.usda"
+    assert main(["dress", str(tmp_path / "Ada" / "Ada.usda"), "--garments", "tube", "--catalog", str(catalog),
+                 "--out", str(look)]) == 0
+    assert "tube" in capsys.readouterr().out
+    assert main(["validate", str(look)]) == 0
+    stage = Usd.Stage.Open(str(look))
+    cloth = UsdGeom.Mesh(stage.GetPrimAtPath("/Ada/Character/Garments/top/tube/Cloth"))
+    assert len(cloth.GetPointsAttr().Get()) == 240
+
+
+def test_fiton_garment_import_refuses_a_bad_category_with_exit_2(tmp_path, capsys):
+    argv = ["garment", "import", str(_tube_obj(tmp_path / "tube.obj")), "--id", "tube", "--category", "top",
+            "--slot", "top", "--out", str(tmp_path / "out")]
+    assert main(argv) == 2
+    assert "'top'" in capsys.readouterr().err and not (tmp_path / "out").exists()
+
+
+def test_fiton_garment_build_writes_what_the_builder_returns(tmp_path, monkeypatch, capsys):
+    import fiton_usd.garments.build as build
+
+    pattern = tmp_path / "tee.json"
+    pattern.write_text("{}")
+    calls = []
+
+    def fake_build(path, *, resolution_cm=None):
+        calls.append((path, resolution_cm))
+        return tube_garment("tee")
+
+    monkeypatch.setattr(build, "build_garment", fake_build)
+    assert main(["garment", "build", str(pattern), "--resolution", "2", "--catalog", str(tmp_path / "cat")]) == 0
+    assert calls == [(pattern, 2.0)] and (tmp_path / "cat" / "tee" / "tee.usda").is_file()
+    assert main(["garment", "build", str(tmp_path / "missing.json")]) == 2

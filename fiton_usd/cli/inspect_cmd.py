@@ -7,7 +7,7 @@ import json
 import logging
 import sys
 
-from ._args import subcommand
+from ._args import subcommand, variant_selection
 
 log = logging.getLogger(__name__)
 
@@ -18,6 +18,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subcommand(sub, "inspect", HELP)
     p.add_argument("stage", metavar="STAGE", help="the stage to inspect")
     p.add_argument("--history", action="store_true", help="list the build layers with their figures")
+    p.add_argument("--variant", type=variant_selection, action="append", default=[], metavar="SET=VALUE",
+                   help="select a variant on the default prim first, in the session layer (repeatable)")
     p.add_argument("--json", action="store_true", help="print JSON for machines")
     return p
 
@@ -72,7 +74,13 @@ def run(args: argparse.Namespace) -> int:
     from ..usd.inspect import inspect_stage
     from ..usd.validate import open_stage
 
-    info = inspect_stage(open_stage(args.stage), history=args.history)
+    if args.variant:
+        from ..render.render import prepare_stage  # opens and selects in the session layer; no renderer
+
+        stage = prepare_stage(args.stage, variants=dict(args.variant))
+    else:
+        stage = open_stage(args.stage)
+    info = inspect_stage(stage, history=args.history)
     if args.json:
         json.dump(info, sys.stdout, indent=2, default=str)
         sys.stdout.write("\n")

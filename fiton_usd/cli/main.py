@@ -17,6 +17,8 @@ from . import (
     build_cmd,
     compare_cmd,
     detect_cmd,
+    dress_cmd,
+    garment_cmd,
     inspect_cmd,
     mesh_cmd,
     models_cmd,
@@ -32,7 +34,8 @@ COMMANDS = {"models": models_cmd, "mesh": mesh_cmd, "avatar": avatar_cmd,
             "validate": validate_cmd, "render": render_cmd,
             "inspect": inspect_cmd, "package": package_cmd,
             "detect": detect_cmd, "build": build_cmd,
-            "compare": compare_cmd}
+            "compare": compare_cmd, "garment": garment_cmd,
+            "dress": dress_cmd}
 
 
 def build_parser() -> argparse.ArgumentParser:

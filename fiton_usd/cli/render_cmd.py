@@ -25,6 +25,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="mute a build layer (e.g. stitch, materials) to see the stage before that step")
     p.add_argument("--turntable", type=int, default=0, metavar="N",
                    help="render an orbit of N frames and a contact sheet (0: one still)")
+    p.add_argument("--all-variants", action="store_true",
+                   help="a look: one still per outfit of its garment slots (at most 12) and a contact sheet")
     p.add_argument("--size", type=image_size, default=(512, 512), metavar="WxH", help="image size in pixels")
     p.add_argument("--spp", type=int, default=64, help="samples per pixel")
     p.add_argument("--denoise", action="store_true",
@@ -48,6 +50,7 @@ def _progress(done: int, total: int, seconds: float) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..render import RenderOptions, render_stage
+    from ..render.render import render_outfits
 
     if not 1.0 <= args.fov <= 120.0:
         raise InputError(f"--fov {args.fov}: give 1 to 120 degrees")
@@ -58,6 +61,14 @@ def run(args: argparse.Namespace) -> int:
                             clip=args.clip, variants=variants, turntable=args.turntable,
                             denoise=args.denoise, exr=args.exr, transparent=args.transparent,
                             fov_deg=args.fov, focus=args.focus, mute=tuple(args.mute))
+    if args.all_variants:
+        if args.turntable:
+            raise InputError("--all-variants renders stills; drop --turntable (or render one outfit with --variant)")
+        results, sheet = render_outfits(args.stage, args.out, options, progress=_progress)
+        for label, result in results:
+            print(f"wrote {result.frames[0]}  ({label})")
+        print(f"wrote {sheet} ({len(results)} outfits)")
+        return 0
     result = render_stage(args.stage, args.out, options, progress=_progress)
     for f in result.frames[:3]:
         print(f"wrote {f}")

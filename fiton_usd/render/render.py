@@ -9,6 +9,7 @@ optionally as linear EXRs, plus a contact sheet of the turntable.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time as _time
@@ -26,10 +27,13 @@ from .scene import mitsuba_scene, read_stage, scene_bounds
 log = logging.getLogger(__name__)
 
 __all__ = ["RenderOptions", "RenderResult", "render_stage", "prepare_stage", "render_frames",
-           "contact_sheet", "denoise"]
+           "contact_sheet", "denoise", "outfits", "outfit_label", "render_outfits", "MAX_OUTFITS"]
 
 #: Framings: the fraction of the figure's height, from the top, that fills the frame.
 FOCUS = {"body": 1.0, "head": 0.15}
+#: ``--all-variants`` renders the cartesian product of a look's slots up to this many outfits, else a
+#: reduced set (see :func:`outfits`).
+MAX_OUTFITS = 12
 #: Backdrop behind the figure, linear RGB at the top and bottom of the frame.
 _BACKDROP = (np.array([0.30, 0.31, 0.33]), np.array([0.09, 0.09, 0.10]))
 
@@ -245,3 +249,95 @@ def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions |
         sheet = out_dir / f"{name}_sheet.png"
         write_image(sheet, contact_sheet(shown))
     return RenderResult(frames, exrs, sheet, seconds, camera, frame_time, alphas)
+
+
+def outfit_label(selection: Mapping[str, str]) -> str:
+    """A file-name label of an outfit: ``top-tshirt_bottom-trousers`` (``none``: nothing worn)."""
+    worn = [f"{slot}-{name}" for slot, name in selection.items() if name != "none"]
+    return "_".join(worn) or "none"
+
+
+def outfits(variants: Mapping[str, list[str]], default: Mapping[str, str] | None = None, *,
+            limit: int = MAX_OUTFITS) -> list[dict[str, str]]:
+    """The outfits ``--all-variants`` renders: slot → variant selections, in a stable order.
+
+    ``variants`` maps each slot variant set (``full``, ``outer``, ``top``, ``bottom``) to its
+    variants, ``none`` included. A ``full`` garment hides ``top`` and ``bottom``, so those are
+    ``none`` beside it. When the cartesian product is at most ``limit`` outfits it is used whole;
+    otherwise the reduced set: each garment alone, then the look's ``default`` selection, then
+    (while room is left) each ``top`` with each ``bottom``, capped at ``limit``.
+    """
+    import itertools
+
+    slots = list(variants)
+
+    def shown(sel: dict[str, str]) -> dict[str, str]:
+        # what is seen: a full garment hides top and bottom
+        if sel.get("full", "none") != "none":
+            return {s: ("none" if s in ("top", "bottom") else v) for s, v in sel.items()}
+        return sel
+
+    product: list[dict[str, str]] = []
+    for combo in itertools.product(*(variants[s] for s in slots)):
+        sel = shown(dict(zip(slots, combo, strict=True)))
+        if sel not in product:
+            product.append(sel)
+    nothing = {s: "none" for s in slots}
+    if len(product) <= limit:
+        return [sel for sel in product if sel != nothing] or [nothing]
+    chosen: list[dict[str, str]] = []
+
+    def add(sel):
+        sel = shown(sel)
+        if sel not in chosen and sel in product and len(chosen) < limit:
+            chosen.append(sel)
+
+    for slot in slots:
+        for name in variants[slot]:
+            if name != "none":
+                add({**nothing, slot: name})
+    if default:
+        add({**nothing, **{s: default[s] for s in slots if s in default}})
+    for top in variants.get("top", []):
+        for bottom in variants.get("bottom", []):
+            if "none" not in (top, bottom):
+                add({**nothing, "top": top, "bottom": bottom})
+    return chosen
+
+
+def render_outfits(path: str | Path, out_dir: str | Path, options: RenderOptions | None = None, *,
+                   progress: Callable[[int, int, float], None] | None = None,
+                   limit: int = MAX_OUTFITS) -> tuple[list[tuple[str, RenderResult]], Path]:
+    """One still per outfit of the look at ``path`` (see :func:`outfits`) and a contact sheet.
+
+    Files: ``NAME_<label>.png`` per outfit (labels from :func:`outfit_label`) and
+    ``NAME_outfits_sheet.png``. ``options.variants`` still selects other sets (``clip``).
+
+    Raises:
+        InputError: the stage has no garment slot variant sets (it is not a look).
+    """
+    from ..usd.look import look_variants
+
+    options = options or RenderOptions()
+    stage = prepare_stage(path, clip=options.clip, variants=options.variants, mute=tuple(options.mute))
+    variants = look_variants(stage)
+    if not variants:
+        raise InputError(f"{path}: --all-variants needs a look (variant sets full, outer, top, bottom, as "
+                         "`fiton dress` writes); this stage has none")
+    root = stage.GetDefaultPrim()
+    default = {s: root.GetVariantSet(s).GetVariantSelection() or "none" for s in variants}
+    name = Path(path).stem
+    results = []
+    for selection in outfits(variants, default, limit=limit):
+        label = outfit_label(selection)
+        outfit_options = dataclasses.replace(options, variants={**dict(options.variants), **selection},
+                                             turntable=0)
+        results.append((label, render_stage(path, out_dir, outfit_options, progress=progress,
+                                            name=f"{name}_{label}")))
+        log.info("rendered outfit %s", label)
+    from ..imageio import read_image
+
+    stills = [np.asarray(read_image(r.frames[0]), dtype=np.float32)[..., :3] for _, r in results]
+    sheet = Path(out_dir) / f"{name}_outfits_sheet.png"
+    write_image(sheet, contact_sheet(stills))
+    return results, sheet

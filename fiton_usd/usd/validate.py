@@ -1,4 +1,4 @@
-"""Validation of avatar (and later garment) stages: USD's own validators plus fiton's rules.
+"""Validation of avatar, garment and look stages: USD's own validators plus fiton's rules.
 
 fiton's rules are small named checks registered in USD's ``UsdValidation``
 registry from Python, so they run in the same ``ValidationContext`` as USD's
@@ -301,12 +301,39 @@ def check_skel_root(stage, time_range):
     return out
 
 
+def check_garment_placement(prim, time_range):
+    """A look's garment sits under Garments/<its slot>, is a model, and its skinned meshes have own skel:joints."""
+    if not prim.HasAPI(GARMENT_API):
+        return []
+    parent = prim.GetParent()
+    if not parent or not parent.GetParent() or parent.GetParent().GetName() != "Garments":
+        return []  # a garment asset on its own
+    path, rule = prim.GetPath(), "GarmentPlacement"
+    out = []
+    slot = prim.GetAttribute("fiton:garment:slot").Get()
+    if parent.GetName() != slot:
+        out.append(_error(rule, prim, path, f"<{path}>: garment of slot {slot!r} is placed under slot "
+                          f"{parent.GetName()!r}; put it under Garments/{slot}"))
+    if not Usd.ModelAPI(prim).IsModel():
+        out.append(_error(rule, prim, path, f"<{path}> is not a model: give it kind component and its "
+                          "ancestors kind group or assembly"))
+    for child in Usd.PrimRange(prim):
+        if child.IsA(UsdGeom.Mesh) and child.HasAPI(UsdSkel.BindingAPI):
+            joints = UsdSkel.BindingAPI(child).GetJointsAttr()
+            if not joints or not joints.HasAuthoredValue():
+                out.append(_error(rule, prim, child.GetPath(), f"<{child.GetPath()}> is skinned without its own "
+                                  "skel:joints; garments index the avatar's skeleton through their own joint order",
+                                  warn=True))
+    return out
+
+
 RULES = (
     _Rule("SkinInfluences", check_skin_influences.__doc__, "prim", check_skin_influences),
     _Rule("ElementSize", check_element_size.__doc__, "prim", check_element_size),
     _Rule("BindTransforms", check_bind_transforms.__doc__, "prim", check_bind_transforms),
     _Rule("BlendShapeOffsets", check_blend_shapes.__doc__, "prim", check_blend_shapes),
     _Rule("SchemaAttributes", check_schema_attributes.__doc__, "prim", check_schema_attributes),
+    _Rule("GarmentPlacement", check_garment_placement.__doc__, "prim", check_garment_placement),
     _Rule("AssetPathsResolve", check_asset_paths.__doc__, "stage", check_asset_paths),
     _Rule("StageMetadata", check_stage_metadata.__doc__, "stage", check_stage_metadata),
     _Rule("SkelRootPresent", check_skel_root.__doc__, "stage", check_skel_root),

@@ -1,0 +1,333 @@
+"""Looks: an avatar dressed in fitted garments, one variant set per garment slot.
+
+A look ``looks/NAME.usda`` is one layer that references the avatar asset and
+composes to::
+
+    /NAME                      Xform, kind assembly; references the avatar (relative path):
+                               FitOnAvatarAPI, Character, the "clip" variant set come with it
+      variant sets (strongest first) "full", "outer", "top", "bottom", each with "none"
+      plus one variant per fitted garment of that slot; a garment variant holds
+        Character/Garments/<slot>          Xform, kind group
+          <id>                             kind component, references the catalogue asset
+            Cloth                          over: the fitted points (skeleton space, float32),
+                                           normals, extent, UsdSkelBindingAPI, skel:joints (the
+                                           joints this mesh uses, its own order),
+                                           primvars:skel:jointIndices/jointWeights (vertex,
+                                           elementSize n), skel:geomBindTransform identity
+
+The skeleton stays bound once, on the avatar's ``Character`` SkelRoot; each garment
+mesh indexes it through its own ``skel:joints``. Every garment prim is a model
+(assembly → group → group → component).
+
+Rule "full excludes top and bottom": a ``full`` garment (a dress) is worn instead of
+a top and a bottom. Each non-``none`` variant of ``full`` authors
+``over Character/Garments/top (active = false)`` and the same for ``bottom``; no
+other opinion sets ``active`` there, and ``full`` is listed first in ``variantSets``
+(the strongest), so selecting a dress hides whatever ``top`` and ``bottom`` select.
+
+Selections authored on the look root default to the first garment given of each
+slot (``none`` when there is none); switch them in the session layer
+(``fiton render --variant top=tshirt``, ``fiton inspect --variant``).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdSkel, Vt
+
+from .._atomic import atomic_write_text
+from ..errors import InputError
+from ..garments._types import SLOTS, BodySurface, FittedGarment
+from ._schemas import AVATAR_API
+from .avatar import vertex_normals
+
+log = logging.getLogger(__name__)
+
+__all__ = ["read_body", "write_look", "LOOK_SLOTS", "NO_GARMENT", "look_variants"]
+
+#: Variant sets of a look, strongest first: ``full`` must beat ``top`` and ``bottom``.
+LOOK_SLOTS = ("full", "outer", "top", "bottom")
+#: The variant of each slot that wears nothing.
+NO_GARMENT = "none"
+#: Slots a ``full`` garment deactivates.
+_EXCLUDED_BY_FULL = ("top", "bottom")
+
+if set(LOOK_SLOTS) != set(SLOTS):  # pragma: no cover - a guard against the two lists drifting apart
+    raise RuntimeError(f"LOOK_SLOTS {LOOK_SLOTS} and garments.SLOTS {SLOTS} disagree")
+
+
+# ---------------------------------------------------------------------------------- the body
+def _triangulate(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """Fan-triangulate polygons ``counts``/``indices`` → ``(F, 3) int64``, each polygon's triangles together."""
+    if not len(counts):
+        return np.zeros((0, 3), dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    tris, faces = [], []
+    for k in range(1, int(counts.max()) - 1):
+        has = np.flatnonzero(counts > k + 1)
+        s = starts[has]
+        tris.append(np.stack([indices[s], indices[s + k], indices[s + k + 1]], axis=1))
+        faces.append(has)
+    order = np.argsort(np.concatenate(faces), kind="stable")
+    return np.concatenate(tris)[order].astype(np.int64)
+
+
+def _skin_mesh(body: Usd.Prim) -> Usd.Prim | None:
+    """The body's skin: ``Body/Skin`` if active, else the largest active skinned mesh under ``Body``."""
+    skin = body.GetChild("Skin")
+    if skin and skin.IsActive() and skin.IsA(UsdGeom.Mesh):
+        return skin
+    best, size = None, -1
+    for prim in Usd.PrimRange(body):
+        if prim.IsA(UsdGeom.Mesh) and prim.HasAPI(UsdSkel.BindingAPI):
+            n = len(UsdGeom.Mesh(prim).GetPointsAttr().Get() or [])
+            if n > size:
+                best, size = prim, n
+    return best
+
+
+def read_body(avatar_path: str | Path) -> BodySurface:
+    """The avatar's skin in its rest (bind) pose, its skeleton and skin influences.
+
+    Args:
+        avatar_path: the avatar's root layer (``avatars/NAME/NAME.usda``).
+
+    Returns:
+        :class:`BodySurface`: points ``(V, 3) float64`` metres (skeleton space), triangles
+        (polygons fanned), joint names (last path element), parents, rest joints from the
+        world ``bindTransforms``, influences ``(V, n)`` into those joints, body model and shape
+        from FitOnAvatarAPI.
+
+    Raises:
+        InputError: not an avatar stage (no FitOnAvatarAPI, SkelRoot, Skeleton or skin).
+    """
+    from .validate import open_stage
+
+    avatar_path = Path(avatar_path)
+    stage = open_stage(avatar_path)
+    root = stage.GetDefaultPrim()
+    if not root or not root.HasAPI(AVATAR_API):
+        raise InputError(f"{str(avatar_path)!r} is not an avatar: its default prim has no {AVATAR_API} "
+                         "(make one with `fiton avatar` or `fiton build`)")
+    character = root.GetChild("Character")
+    skel_rel = UsdSkel.BindingAPI(character).GetSkeletonRel() if character else None
+    targets = skel_rel.GetTargets() if skel_rel else []
+    skel = UsdSkel.Skeleton(stage.GetPrimAtPath(targets[0])) if targets else None
+    if not skel:
+        raise InputError(f"<{root.GetPath()}/Character> in {str(avatar_path)!r} binds no Skeleton")
+    joint_paths = [str(j) for j in skel.GetJointsAttr().Get()]
+    parents = np.asarray(UsdSkel.Topology(Vt.TokenArray(joint_paths)).GetParentIndices(), dtype=np.int64)
+    binds = np.array([np.array(m) for m in skel.GetBindTransformsAttr().Get()], dtype=np.float64)
+    skin = _skin_mesh(character.GetChild("Body")) if character.GetChild("Body") else None
+    if skin is None:
+        raise InputError(f"<{character.GetPath()}/Body> in {str(avatar_path)!r} holds no skin mesh")
+    mesh = UsdGeom.Mesh(skin)
+    points = np.asarray(mesh.GetPointsAttr().Get(), dtype=np.float64)
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(), dtype=np.int64)
+    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(), dtype=np.int64)
+    binding = UsdSkel.BindingAPI(skin)
+    ip, wp = binding.GetJointIndicesPrimvar(), binding.GetJointWeightsPrimvar()
+    if not ip or not ip.HasAuthoredValue():
+        raise InputError(f"<{skin.GetPath()}> in {str(avatar_path)!r} has no skin influences")
+    n = ip.GetElementSize()
+    joint_indices = np.asarray(ip.Get(), dtype=np.int64).reshape(-1, n)
+    joint_weights = np.asarray(wp.Get(), dtype=np.float64).reshape(-1, n)
+    own = binding.GetJointsAttr().Get() if binding.GetJointsAttr() else None
+    if own:  # the mesh indexes its own joint order: map it to the skeleton's
+        remap = np.array([joint_paths.index(str(j)) for j in own], dtype=np.int64)
+        joint_indices = remap[joint_indices]
+    if ip.GetInterpolation() == UsdGeom.Tokens.constant:
+        joint_indices = np.repeat(joint_indices, len(points), axis=0)
+        joint_weights = np.repeat(joint_weights, len(points), axis=0)
+    shape = root.GetAttribute("fiton:avatar:shape").Get()
+    return BodySurface(
+        points=points, triangles=_triangulate(counts, indices),
+        joint_names=tuple(p.rsplit("/", 1)[-1] for p in joint_paths), parents=parents,
+        rest_joints=binds[:, 3, :3].copy(), joint_indices=joint_indices, joint_weights=joint_weights,
+        model=str(root.GetAttribute("fiton:avatar:bodyModel").Get() or "open-body"),
+        shape=np.asarray(shape if shape is not None else [], dtype=np.float64))
+
+
+# ---------------------------------------------------------------------------------- the look
+def _relative(target: Path, start_dir: Path) -> str:
+    rel = Path(os.path.relpath(Path(target).resolve(), Path(start_dir).resolve())).as_posix()
+    return rel if rel.startswith("../") else f"./{rel}"
+
+
+def _attr(prim: Sdf.PrimSpec, name: str, type_name, value, *, uniform: bool = False, **info) -> Sdf.AttributeSpec:
+    variability = Sdf.VariabilityUniform if uniform else Sdf.VariabilityVarying
+    spec = Sdf.AttributeSpec(prim, name, type_name, variability)
+    spec.default = value
+    for key, v in info.items():
+        spec.SetInfo(key, v)
+    return spec
+
+
+def _child(parent: Sdf.PrimSpec, name: str, specifier=Sdf.SpecifierOver, type_name: str = "") -> Sdf.PrimSpec:
+    existing = parent.nameChildren.get(name)
+    if existing is not None:
+        return existing
+    return Sdf.PrimSpec(parent, name, specifier, type_name)
+
+
+def _author_fitted_cloth(cloth: Sdf.PrimSpec, fitted: FittedGarment, skeleton_joints: list[str]) -> dict:
+    """Override ``Cloth`` with the fitted points and their skinning; return the mesh's figures."""
+    gid = fitted.garment.info.id
+    points = np.asarray(fitted.points, dtype=np.float32)
+    n_points = len(fitted.garment.mesh.points)
+    if points.shape != (n_points, 3):
+        raise InputError(f"fitted garment {gid!r}: points have shape {points.shape}; the catalogue mesh "
+                         f"has {n_points} points")
+    indices = np.asarray(fitted.joint_indices, dtype=np.int64)
+    weights = np.asarray(fitted.joint_weights, dtype=np.float32)
+    if indices.shape != weights.shape or indices.ndim != 2 or len(indices) != n_points:
+        raise InputError(f"fitted garment {gid!r}: joint_indices {indices.shape} and joint_weights "
+                         f"{weights.shape} must both be ({n_points}, n)")
+    by_name = {p.rsplit("/", 1)[-1]: p for p in skeleton_joints}
+    missing = [j for j in fitted.joint_names if j not in by_name]
+    if missing:
+        raise InputError(f"fitted garment {gid!r}: joints {missing[:5]} are not in the avatar's skeleton")
+    # this mesh's own joint order: the joints it uses (non-zero weight), in skeleton order
+    used = np.unique(indices[weights > 0]) if np.any(weights > 0) else np.unique(indices)
+    names = [fitted.joint_names[i] for i in used]
+    order = sorted(range(len(names)), key=lambda k: skeleton_joints.index(by_name[names[k]]))
+    used = used[order]
+    remap = np.zeros(max(int(indices.max()) + 1, 1), dtype=np.int32)
+    remap[used] = np.arange(len(used), dtype=np.int32)
+    local = np.where(weights > 0, remap[indices], 0).astype(np.int32)
+    k = indices.shape[1]
+    tris = np.asarray(fitted.garment.mesh.triangles)
+    _attr(cloth, "points", Sdf.ValueTypeNames.Point3fArray, Vt.Vec3fArray.FromNumpy(points))
+    _attr(cloth, "normals", Sdf.ValueTypeNames.Normal3fArray, Vt.Vec3fArray.FromNumpy(vertex_normals(points, tris)),
+          interpolation=UsdGeom.Tokens.vertex)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    _attr(cloth, "extent", Sdf.ValueTypeNames.Float3Array,
+          Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]))
+    cloth.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["SkelBindingAPI"]))
+    _attr(cloth, "skel:joints", Sdf.ValueTypeNames.TokenArray,
+          Vt.TokenArray([by_name[fitted.joint_names[i]] for i in used]), uniform=True)
+    _attr(cloth, "primvars:skel:jointIndices", Sdf.ValueTypeNames.IntArray, Vt.IntArray.FromNumpy(local.ravel()),
+          interpolation=UsdGeom.Tokens.vertex, elementSize=k)
+    _attr(cloth, "primvars:skel:jointWeights", Sdf.ValueTypeNames.FloatArray,
+          Vt.FloatArray.FromNumpy(weights.ravel()), interpolation=UsdGeom.Tokens.vertex, elementSize=k)
+    _attr(cloth, "primvars:skel:geomBindTransform", Sdf.ValueTypeNames.Matrix4d, Gf.Matrix4d(1.0))
+    return {"points": int(n_points), "joints": len(used), "influences": int(k), "method": fitted.method}
+
+
+def _by_slot(fitted) -> dict[str, list[FittedGarment]]:
+    if isinstance(fitted, Mapping):
+        groups = {slot: list(items) for slot, items in fitted.items()}
+    else:
+        groups: dict[str, list[FittedGarment]] = {}
+        for item in fitted:
+            groups.setdefault(item.garment.info.slot, []).append(item)
+    for slot, items in groups.items():
+        if slot not in LOOK_SLOTS:
+            raise InputError(f"slot {slot!r} is not one of {', '.join(LOOK_SLOTS)}")
+        ids = [f.garment.info.id for f in items]
+        for f in items:
+            if f.garment.info.slot != slot:
+                raise InputError(f"garment {f.garment.info.id!r} fills slot {f.garment.info.slot!r}, "
+                                 f"not {slot!r}")
+        dupes = sorted({i for i in ids if ids.count(i) > 1})
+        if dupes or NO_GARMENT in ids:
+            raise InputError(f"slot {slot!r}: garment ids {dupes or [NO_GARMENT]} clash "
+                             f"(ids are variant names, each once, and {NO_GARMENT!r} is reserved)")
+    return groups
+
+
+def look_variants(stage: Usd.Stage) -> dict[str, list[str]]:
+    """The look's slot variant sets on the default prim → their variant names (``none`` first)."""
+    root = stage.GetDefaultPrim()
+    sets = root.GetVariantSets() if root else None
+    out = {}
+    for slot in LOOK_SLOTS:
+        if sets is not None and sets.HasVariantSet(slot):
+            names = list(sets.GetVariantSet(slot).GetVariantNames())
+            out[slot] = [NO_GARMENT] + [n for n in names if n != NO_GARMENT]
+    return out
+
+
+def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarment]] | Iterable[FittedGarment],
+               out_path: str | Path, *, name: str | None = None,
+               assets: Mapping[str, str | Path] | None = None, catalog: str | Path | None = None) -> Path:
+    """Write the look stage ``out_path`` (see the module docstring) and return it.
+
+    Args:
+        avatar_path: the avatar's root layer; referenced by a path relative to the look.
+        fitted: fitted garments, by slot or as a list (grouped by ``garment.info.slot``).
+        out_path: the look's ``.usda`` (written atomically).
+        name: root prim name (default: the file's stem).
+        assets: garment id → catalogue asset file; ids not given are looked up in ``catalog``
+            (see :func:`~fiton_usd.usd.garment.catalog_dir`).
+
+    Raises:
+        InputError: not an avatar, a garment of the wrong slot, a duplicate id, a garment not
+            in the catalogue, or fitted data that do not match the garment's mesh.
+    """
+    from .garment import get_garment
+    from .validate import open_stage
+
+    avatar_path, out_path = Path(avatar_path), Path(out_path)
+    name = name or out_path.stem
+    if Sdf.Path.IsValidIdentifier(name) is False:
+        raise InputError(f"look name {name!r} is not a valid USD prim name; use letters, digits and _")
+    groups = _by_slot(fitted)
+    avatar = open_stage(avatar_path)
+    avatar_root = avatar.GetDefaultPrim()
+    if not avatar_root or not avatar_root.HasAPI(AVATAR_API):
+        raise InputError(f"{str(avatar_path)!r} is not an avatar: its default prim has no {AVATAR_API}")
+    skel = UsdSkel.Skeleton(avatar.GetPrimAtPath(avatar_root.GetPath().AppendPath("Character/Skeleton")))
+    skeleton_joints = [str(j) for j in skel.GetJointsAttr().Get()] if skel else []
+    asset_files = {k: Path(v) for k, v in (assets or {}).items()}
+    for items in groups.values():
+        for f in items:
+            gid = f.garment.info.id
+            if gid not in asset_files:
+                asset_files[gid] = get_garment(gid, catalog)[1]
+    out_dir = out_path.parent
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    layer = Sdf.Layer.CreateAnonymous(".usda")
+    layer.defaultPrim = name
+    meta, source = layer.pseudoRoot, avatar.GetRootLayer().pseudoRoot
+    meta.SetInfo("upAxis", UsdGeom.Tokens.y)
+    meta.SetInfo("metersPerUnit", 1.0)
+    for key in ("timeCodesPerSecond", "framesPerSecond", "startTimeCode", "endTimeCode"):
+        if source.HasInfo(key):  # the clips play in the look as in the avatar
+            meta.SetInfo(key, source.GetInfo(key))
+    root = Sdf.PrimSpec(layer, name, Sdf.SpecifierDef, "Xform")
+    root.SetInfo("kind", Kind.Tokens.assembly)
+    root.referenceList.Prepend(Sdf.Reference(_relative(avatar_path, out_dir)))
+    figures: dict = {}
+    slots = [s for s in LOOK_SLOTS if groups.get(s)]
+    root.SetInfo("variantSetNames", Sdf.StringListOp.Create(prependedItems=slots))
+    for slot in slots:
+        vset = Sdf.VariantSetSpec(root, slot)
+        Sdf.VariantSpec(vset, NO_GARMENT)
+        for f in groups[slot]:
+            gid = f.garment.info.id
+            variant = Sdf.VariantSpec(vset, gid).primSpec
+            garments = _child(_child(variant, "Character"), "Garments")
+            if slot == "full":
+                for excluded in _EXCLUDED_BY_FULL:
+                    _child(garments, excluded).SetInfo("active", False)
+            slot_prim = _child(garments, slot, Sdf.SpecifierDef, "Xform")
+            slot_prim.SetInfo("kind", Kind.Tokens.group)
+            garment = _child(slot_prim, gid, Sdf.SpecifierDef)
+            garment.SetInfo("kind", Kind.Tokens.component)
+            garment.referenceList.Prepend(Sdf.Reference(_relative(asset_files[gid], out_dir)))
+            figures[gid] = {"slot": slot, **_author_fitted_cloth(_child(garment, "Cloth"), f, skeleton_joints)}
+        root.variantSelections[slot] = groups[slot][0].garment.info.id
+    from .avatar import vt_dictionary
+
+    layer.customLayerData = vt_dictionary({"fiton": {"step": "look", "avatar": _relative(avatar_path, out_dir),
+                                                     "garments": figures}})
+    atomic_write_text(out_path, layer.ExportToString())
+    log.info("wrote look %s with %d garments to %s", name, len(figures), out_path)
+    return out_path

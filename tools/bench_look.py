@@ -1,0 +1,113 @@
+"""Look benchmark: switching a garment variant in the session layer and recomposing.
+
+Builds an open-body avatar and four synthetic garments (tubes around the torso,
+legs and a dress, weights copied from the nearest skin vertices, standing in for
+``garments.fit``), writes a look, then times, per switch: a new selection of the
+``top`` / ``full`` variant in the session layer, the recomposition, and a traversal
+reading every garment mesh's points (what a viewer does next). Prints the median
+and worst in ms (target: median <= 50 ms), and the time to write the look.
+
+Usage: python tools/bench_look.py [--switches N] [--keep DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from fiton_usd import models  # noqa: E402
+from fiton_usd.assemble import body_avatar  # noqa: E402
+from fiton_usd.garments import ClothMesh, Fabric, FittedGarment, Garment, GarmentInfo  # noqa: E402
+from fiton_usd.usd import write_avatar  # noqa: E402
+from fiton_usd.usd.garment import write_garment  # noqa: E402
+from fiton_usd.usd.look import read_body, write_look  # noqa: E402
+
+#: id → (slot, category, layer, y range, radius, around, along): tubes about the body's Y axis.
+GARMENTS = {
+    "tshirt": ("top", "short_sleeve_top", 0, (1.0, 1.45), 0.19, 64, 40),
+    "vest": ("top", "vest", 0, (1.05, 1.45), 0.19, 64, 40),
+    "trousers": ("bottom", "trousers", 0, (0.1, 0.95), 0.2, 64, 60),
+    "dress": ("full", "short_sleeve_dress", 0, (0.55, 1.45), 0.25, 64, 60),
+    "jacket": ("outer", "long_sleeve_outwear", 1, (0.95, 1.45), 0.22, 64, 40),
+}
+
+
+def tube_garment(gid, slot, category, layer, y, radius, around, along) -> Garment:
+    angles = np.linspace(0, 2 * np.pi, around, endpoint=False)
+    a, h = np.meshgrid(angles, np.linspace(*y, along))
+    points = np.stack([radius * np.sin(a), h, 0.02 + radius * np.cos(a)], axis=-1).reshape(-1, 3)
+    r, c = np.meshgrid(np.arange(along - 1), np.arange(around), indexing="ij")
+    i, j = (r * around + c).ravel(), (r * around + (c + 1) % around).ravel()
+    tris = np.concatenate([np.stack([i, j, j + around], 1), np.stack([i, j + around, i + around], 1)])
+    rest = points[tris][..., [0, 1]]  # any flat coordinates do for timing
+    mesh = ClothMesh(points=points, triangles=tris, rest_xy=rest, face_panel=np.zeros(len(tris), dtype=np.int64),
+                     panel_names=("body",))
+    return Garment(GarmentInfo(gid, gid, category, slot, layer), Fabric(), mesh)
+
+
+def build(folder: Path) -> tuple[Path, float]:
+    avatar = write_avatar(body_avatar(models.load("open-body"), name="Ada", texture_size=64), folder / "Ada")
+    body = read_body(avatar)
+    tree = cKDTree(body.points)
+    fitted = []
+    for gid, spec in GARMENTS.items():
+        garment = tube_garment(gid, *spec)
+        write_garment(garment, folder / "catalog" / gid)
+        _, nearest = tree.query(garment.mesh.points)
+        fitted.append(FittedGarment(garment, garment.mesh.points.astype(np.float32), body.joint_indices[nearest],
+                                    body.joint_weights[nearest], body.joint_names, "surface"))
+    t0 = time.perf_counter()
+    look = write_look(avatar, fitted, folder / "looks" / "Look.usda", catalog=folder / "catalog")
+    return look, time.perf_counter() - t0
+
+
+def bench_switch(look: Path, switches: int) -> np.ndarray:
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(look))
+    root = stage.GetDefaultPrim()
+    choices = [("top", "tshirt"), ("top", "vest"), ("full", "dress"), ("full", "none"), ("top", "none")]
+    times = []
+    for k in range(switches):
+        slot, value = choices[k % len(choices)]
+        t0 = time.perf_counter()
+        with Usd.EditContext(stage, stage.GetSessionLayer()):
+            root.GetVariantSet(slot).SetVariantSelection(value)
+        total = 0
+        for prim in stage.Traverse():
+            if prim.IsA(UsdGeom.Mesh) and prim.GetName() == "Cloth":
+                total += len(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+        times.append(time.perf_counter() - t0)
+    return 1000 * np.array(times)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--switches", type=int, default=50, help="variant switches timed")
+    parser.add_argument("--keep", help="write the avatar, catalogue and look here (default: a temporary folder)")
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(args.keep or tmp)
+        look, write_seconds = build(folder)
+        ms = bench_switch(look, args.switches)
+        points = sum(s[5] * s[6] for s in GARMENTS.values())
+        print(f"look with {len(GARMENTS)} garments ({points} cloth points) written in {1000 * write_seconds:.0f} ms")
+        print(f"variant switch + recompose + read points: median {np.median(ms):.1f} ms, worst {ms.max():.1f} ms "
+              f"over {args.switches} switches (target <= 50 ms median)")
+        if args.keep:
+            print(f"kept {look}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
