@@ -13,6 +13,7 @@ import pytest
 
 from fiton_usd.errors import InputError
 from fiton_usd.garments import Garment
+from fiton_usd.garments.body import template_body
 from fiton_usd.garments.importer import (
     SUPPORTED_EXTENSIONS,
     UNITS,
@@ -20,7 +21,6 @@ from fiton_usd.garments.importer import (
     import_garment,
     isometric_rest_xy,
     orient_outward,
-    template_body,
 )
 
 DATA = Path(__file__).parent / "data" / "garments"

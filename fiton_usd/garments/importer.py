@@ -51,10 +51,11 @@ import numpy as np
 
 from ..errors import InputError, ShapeError
 from ._types import CATEGORIES, SLOTS, BodySurface, ClothMesh, Fabric, Garment, GarmentInfo
+from .body import template_body
 
 log = logging.getLogger(__name__)
 
-__all__ = ["SUPPORTED_EXTENSIONS", "UNITS", "import_garment", "template_body", "isometric_rest_xy", "clean_mesh",
+__all__ = ["SUPPORTED_EXTENSIONS", "UNITS", "import_garment", "isometric_rest_xy", "clean_mesh",
            "consistent_winding", "orient_outward", "non_manifold_edges", "registration_offset", "z_up_to_y_up"]
 
 #: Unit names accepted by ``units`` → metres per unit.
@@ -237,21 +238,6 @@ def import_garment(path, *, garment_id: str, category: str, slot: str, layer: in
     log.info("imported %s: %d vertices, %d triangles, %s, up %s, offset %s m", path, len(points), len(triangles),
              unit_label, up_axis, report["registration_offset_m"])
     return garment, report
-
-
-def template_body() -> BodySurface:
-    """The open-body template, shape zero, rest pose, as a :class:`BodySurface` (metres, Y up)."""
-    from ..models import load
-
-    model = load("open-body")
-    out = model.forward(shape=None)
-    indices, weights = model.skin_influences()
-    return BodySurface(points=np.asarray(out.vertices, dtype=np.float64),
-                       triangles=np.asarray(model.faces, dtype=np.int64),
-                       joint_names=tuple(model.joint_names), parents=np.asarray(model.parents, dtype=np.int64),
-                       rest_joints=np.asarray(out.joints, dtype=np.float64),
-                       joint_indices=np.asarray(indices), joint_weights=np.asarray(weights),
-                       model="open-body", shape=np.zeros(0))
 
 
 def z_up_to_y_up(points: np.ndarray) -> np.ndarray:
