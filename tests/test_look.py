@@ -116,7 +116,9 @@ def test_read_body_gives_the_avatars_rest_skin_and_skeleton(dressed, open_body):
     assert body.joint_names == tuple(open_body.joint_names)
     np.testing.assert_array_equal(body.parents, open_body.parents)
     np.testing.assert_allclose(body.rest_joints, out.joints, atol=1e-6)
-    assert body.triangles.shape == (2 * len(open_body.polygons), 3) or body.triangles.shape[1] == 3
+    polygons = np.asarray(open_body.polygons)
+    assert body.triangles.shape == ((polygons.shape[1] - 2) * len(polygons), 3)  # quads fanned into two
+    np.testing.assert_array_equal(body.triangles[:2], [polygons[0, [0, 1, 2]], polygons[0, [0, 2, 3]]])
     np.testing.assert_allclose(body.joint_weights.sum(axis=1), 1.0, atol=1e-5)
     assert body.model == "open-body" and body.shape.shape == (open_body.num_shape,)
 
@@ -131,8 +133,8 @@ def test_each_variant_composes_exactly_that_garments_prims(dressed):
             stage = compose(dressed["look"], **{**nothing, slot: name})
             assert garment_prims(stage) == {name}, (slot, name)
             cloth = UsdGeom.Mesh(stage.GetPrimAtPath(f"{GARMENTS}/{slot}/{name}/Cloth"))
-            assert len(cloth.GetPointsAttr().Get()) == len(CATALOGUE.get(name, CATALOGUE["tshirt"])[3]) * 60 \
-                or name == "vest"
+            fitted = next(f for f in dressed["fitted"] if f.garment.info.id == name)
+            np.testing.assert_array_equal(np.asarray(cloth.GetPointsAttr().Get()), fitted.points)
 
 
 def test_none_in_every_slot_composes_no_garment(dressed):
@@ -159,10 +161,13 @@ def test_default_selection_is_the_first_garment_of_each_slot_on_the_look_root(dr
 
 
 def test_every_garment_prim_is_a_model(dressed):
-    stage = compose(dressed["look"], full="dress", outer="jacket", top="tshirt", bottom="trousers")
-    for top in ("vest", "tshirt"):
-        stage = compose(dressed["look"], full="none" if top else "dress", outer="jacket", top=top, bottom="trousers")
-        for slot, name in (("outer", "jacket"), ("top", top), ("bottom", "trousers")):
+    outfits = [{"full": "dress", "outer": "jacket"}, {"full": "none", "outer": "jacket", "top": "vest"},
+               {"full": "none", "top": "tshirt", "bottom": "trousers"}]
+    for outfit in outfits:
+        stage = compose(dressed["look"], **outfit)
+        for slot, name in outfit.items():
+            if name == "none":
+                continue
             prim = stage.GetPrimAtPath(f"{GARMENTS}/{slot}/{name}")
             assert Usd.ModelAPI(prim).IsModel() and Usd.ModelAPI(prim).GetKind() == "component", prim
             assert prim.HasAPI("FitOnGarmentAPI") and prim.IsA(UsdGeom.Xform)

@@ -188,6 +188,9 @@ def _author_fitted_cloth(cloth: Sdf.PrimSpec, fitted: FittedGarment, skeleton_jo
     if indices.shape != weights.shape or indices.ndim != 2 or len(indices) != n_points:
         raise InputError(f"fitted garment {gid!r}: joint_indices {indices.shape} and joint_weights "
                          f"{weights.shape} must both be ({n_points}, n)")
+    if indices.size and (indices.min() < 0 or indices.max() >= len(fitted.joint_names)):
+        raise InputError(f"fitted garment {gid!r}: joint indices must lie in 0..{len(fitted.joint_names) - 1} "
+                         f"(its joint_names); found {int(indices.min())}..{int(indices.max())}")
     by_name = {p.rsplit("/", 1)[-1]: p for p in skeleton_joints}
     missing = [j for j in fitted.joint_names if j not in by_name]
     if missing:
@@ -275,7 +278,7 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
 
     avatar_path, out_path = Path(avatar_path), Path(out_path)
     name = name or out_path.stem
-    if Sdf.Path.IsValidIdentifier(name) is False:
+    if not Sdf.Path.IsValidIdentifier(name):
         raise InputError(f"look name {name!r} is not a valid USD prim name; use letters, digits and _")
     groups = _by_slot(fitted)
     avatar = open_stage(avatar_path)
