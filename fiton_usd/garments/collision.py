@@ -1,0 +1,187 @@
+"""Signed distance from points to a body surface (negative inside), for cloth collisions.
+
+Method: a :class:`scipy.spatial.cKDTree` over the triangle centroids gives each
+query point its ``k`` nearest triangles (candidates); the exact closest point on
+each candidate triangle is computed (Ericson, *Real-Time Collision Detection*
+§5.1.5) and the nearest one kept. The sign comes from the area-weighted vertex
+normals interpolated barycentrically at that closest point (a smooth normal, so
+points near an edge or a vertex get a consistent side). Distances are exact
+whenever the true closest triangle is among the ``k`` candidates, which holds
+for a body mesh of near-uniform triangles when ``k`` is 4–8 (tested against a
+brute-force closest point); the sign agrees with the generalised winding number
+(:func:`fiton_usd.geometry.winding_number`) except within a hair of the surface
+and across the small holes of an open mesh.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from ..errors import InputError, ShapeError
+
+log = logging.getLogger(__name__)
+
+__all__ = ["BodyCollider", "closest_points_on_triangles", "push_out"]
+
+#: Below this distance (metres) the direction to the closest point is noise: the interpolated normal is used.
+_DIRECTION_EPSILON = 1e-9
+
+
+def closest_points_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray,
+                                c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Closest point to each ``p`` on the triangle ``(a, b, c)`` of the same row (Ericson §5.1.5).
+
+    Args:
+        p, a, b, c: ``(..., 3) float64`` metres, broadcast together.
+
+    Returns:
+        ``closest (..., 3)`` and its barycentric coordinates ``(..., 3)`` on ``(a, b, c)``.
+    """
+    p, a, b, c = np.broadcast_arrays(*(np.asarray(x, dtype=np.float64) for x in (p, a, b, c)))
+    # components first: plain element-wise products are faster than einsum over a length-3 axis
+    px, ax, bx, cx = (np.moveaxis(x, -1, 0) for x in (p, a, b, c))
+    ab, ac = bx - ax, cx - ax
+    ap, bp, cp = px - ax, px - bx, px - cx
+
+    def dot(u, v):
+        return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+
+    d1, d2 = dot(ab, ap), dot(ac, ap)
+    d3, d4 = dot(ab, bp), dot(ac, bp)
+    d5, d6 = dot(ab, cp), dot(ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    # interior by default; the Voronoi regions below overwrite it, the most specific last
+    denom = va + vb + vc
+    denom = np.where(np.abs(denom) > 1e-300, denom, 1.0)
+    v, w = vb / denom, vc / denom
+    e_bc = (va <= 0) & (d4 >= d3) & (d5 >= d6)
+    t = (d4 - d3) / np.where(e_bc, (d4 - d3) + (d5 - d6), 1.0)
+    v, w = np.where(e_bc, 1 - t, v), np.where(e_bc, t, w)
+    e_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+    t = d2 / np.where(e_ac, d2 - d6, 1.0)
+    v, w = np.where(e_ac, 0.0, v), np.where(e_ac, t, w)
+    e_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+    t = d1 / np.where(e_ab, d1 - d3, 1.0)
+    v, w = np.where(e_ab, t, v), np.where(e_ab, 0.0, w)
+    at_c = (d6 >= 0) & (d5 <= d6)
+    v, w = np.where(at_c, 0.0, v), np.where(at_c, 1.0, w)
+    at_b = (d3 >= 0) & (d4 <= d3)
+    v, w = np.where(at_b, 1.0, v), np.where(at_b, 0.0, w)
+    at_a = (d1 <= 0) & (d2 <= 0)
+    v, w = np.where(at_a, 0.0, v), np.where(at_a, 0.0, w)
+    closest = ax + v * ab + w * ac
+    bary = np.stack([1.0 - v - w, v, w], axis=-1)
+    return np.moveaxis(closest, 0, -1), bary
+
+
+def _vertex_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals ``(N, 3)`` (the sum of the faces' cross products)."""
+    tri = vertices[triangles]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normals = np.zeros_like(vertices)
+    for k in range(3):
+        np.add.at(normals, triangles[:, k], cross)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    return normals / np.where(length > 0, length, 1.0)
+
+
+class BodyCollider:
+    """The body surface as a signed-distance query (negative inside).
+
+    Args:
+        vertices: ``(N, 3) float64`` metres.
+        triangles: ``(M, 3) int64``, counter-clockwise seen from outside.
+        candidates: how many nearest triangles (by centroid) are tested exactly per query.
+
+    Raises:
+        ShapeError: on mis-shaped arrays; InputError: on triangle ids out of range.
+    """
+
+    def __init__(self, vertices: np.ndarray, triangles: np.ndarray, *, candidates: int = 4):
+        triangles = np.asarray(triangles, dtype=np.int64)
+        if triangles.ndim != 2 or triangles.shape[1] != 3 or len(triangles) == 0:
+            raise ShapeError(f"triangles must have shape (M, 3) with M > 0, got {triangles.shape}; split quads first")
+        if candidates < 1:
+            raise InputError(f"candidates must be at least 1, got {candidates!r}")
+        self.triangles = triangles
+        self.candidates = int(candidates)
+        self.update(vertices)
+
+    def update(self, vertices: np.ndarray) -> None:
+        """Move the body (same topology): new ``vertices (N, 3)`` metres, e.g. a posed or reshaped body."""
+        from scipy.spatial import cKDTree
+
+        vertices = np.asarray(vertices, dtype=np.float64)
+        if vertices.ndim != 2 or vertices.shape[1] != 3:
+            raise ShapeError(f"vertices must have shape (N, 3), got {vertices.shape}")
+        if self.triangles.max() >= len(vertices) or self.triangles.min() < 0:
+            raise InputError(f"triangle ids span [{self.triangles.min()}, {self.triangles.max()}] "
+                             f"but there are {len(vertices)} vertices; pass the body's own triangles")
+        self.vertices = vertices
+        self.vertex_normals = _vertex_normals(vertices, self.triangles)
+        self._corners = vertices[self.triangles]  # (M, 3, 3)
+        self._tree = cKDTree(self._corners.mean(axis=1))
+        self._box = (vertices.min(axis=0), vertices.max(axis=0))
+
+    def near(self, points: np.ndarray, radius: float) -> np.ndarray:
+        """``(n,) bool``: which ``points (n, 3)`` lie in the body's bounding box grown by ``radius`` metres.
+
+        A conservative, cheap pre-filter for :meth:`signed_distance` (whose k-nearest query is
+        slow for points far from the surface): no point outside is within ``radius`` of the body.
+        """
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        low, high = self._box
+        return np.all((points >= low - radius) & (points <= high + radius), axis=1)
+
+    def signed_distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Signed distance of ``points (n, 3)`` metres to the surface.
+
+        Returns:
+            ``distance (n,)`` metres, negative inside; ``normal (n, 3)`` unit vectors pointing
+            outwards (the gradient of the distance); ``closest (n, 3)`` the closest surface points.
+        """
+        points = np.asarray(points, dtype=np.float64)
+        if points.ndim != 2 or points.shape[1] != 3:
+            raise ShapeError(f"points must have shape (n, 3), got {points.shape}")
+        if len(points) == 0:
+            return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+        k = min(self.candidates, len(self.triangles))
+        _, faces = self._tree.query(points, k=k, workers=-1)
+        faces = faces.reshape(len(points), k)
+        tri = self._corners[faces]  # (n, k, 3, 3)
+        closest, bary = closest_points_on_triangles(points[:, None], tri[..., 0, :], tri[..., 1, :], tri[..., 2, :])
+        dist2 = np.einsum("nki,nki->nk", points[:, None] - closest, points[:, None] - closest)
+        best = np.argmin(dist2, axis=1)
+        rows = np.arange(len(points))
+        closest = closest[rows, best]
+        bary = bary[rows, best]
+        face = faces[rows, best]
+        smooth = np.einsum("nk,nki->ni", bary, self.vertex_normals[self.triangles[face]])
+        offset = points - closest
+        sign = np.where(np.einsum("ni,ni->n", offset, smooth) < 0, -1.0, 1.0)
+        length = np.sqrt(dist2[rows, best])
+        far = length > _DIRECTION_EPSILON
+        normal = np.where(far[:, None], sign[:, None] * offset / np.where(far, length, 1.0)[:, None], smooth)
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+        return sign * length, normal, closest
+
+
+def push_out(points: np.ndarray, collider: BodyCollider, margin: float) -> np.ndarray:
+    """Move points closer than ``margin`` to the body (or inside it) out to ``margin`` along the normal.
+
+    Args:
+        points: ``(n, 3) float64`` metres (not modified).
+        collider: the body.
+        margin: metres, ≥ 0.
+
+    Returns:
+        ``(n, 3) float64`` the projected points; the others unchanged.
+    """
+    if not margin >= 0:
+        raise InputError(f"margin must be >= 0 metres, got {margin!r}")
+    points = np.asarray(points, dtype=np.float64)
+    distance, normal, _ = collider.signed_distance(points)
+    depth = np.maximum(margin - distance, 0.0)
+    return points + depth[:, None] * normal
