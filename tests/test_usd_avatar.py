@@ -37,7 +37,7 @@ def test_schemas_are_known_to_usd_and_apply(tmp_path):
     stage = Usd.Stage.CreateInMemory()
     prim = stage.DefinePrim("/Shirt", "Xform")
     assert prim.ApplyAPI("FitOnGarmentAPI") and prim.HasAPI("FitOnGarmentAPI")
-    assert prim.GetAttribute("fiton:garment:category").Get() == "top"
+    assert prim.GetAttribute("fiton:garment:category").Get() == "short_sleeve_top"
     assert (SCHEMA_DIR / "plugInfo.json").is_file()
 
 

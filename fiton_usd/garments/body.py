@@ -47,9 +47,17 @@ def body_of_shape(shape: np.ndarray | None = None, *, model: str = TEMPLATE_MODE
                        rest_joints=out.joints, joint_indices=idx, joint_weights=w, model=model, shape=beta)
 
 
+@functools.lru_cache(maxsize=1)
+def _template() -> BodySurface:
+    body = body_of_shape(None)
+    for array in (body.points, body.triangles, body.rest_joints, body.joint_indices, body.joint_weights, body.shape):
+        array.setflags(write=False)  # shared by every caller
+    return body
+
+
 def template_body() -> BodySurface:
-    """The template body of the catalogue (:data:`TEMPLATE_MODEL`, shape zero, rest pose)."""
-    return body_of_shape(None)
+    """The template body of the catalogue (:data:`TEMPLATE_MODEL`, shape zero, rest pose); read-only arrays."""
+    return _template()
 
 
 def model_body(body: BodySurface) -> BodySurface | None:
