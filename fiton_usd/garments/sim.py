@@ -381,22 +381,23 @@ def close_pairs(points: np.ndarray, radius: float) -> np.ndarray:
     dims = cell.max(axis=0) + 2
     key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
     order = np.argsort(key, kind="stable")
-    sorted_key = key[order]
+    cells, start, count = np.unique(key[order], return_index=True, return_counts=True)
     found = []
-    for dx in (-1, 0, 1):
-        for dy in (-1, 0, 1):
-            for dz in (-1, 0, 1):
-                target = key + (dx * dims[1] + dy) * dims[2] + dz
-                lo = np.searchsorted(sorted_key, target, "left")
-                count = np.searchsorted(sorted_key, target, "right") - lo
-                total = int(count.sum())
-                if total == 0:
-                    continue
-                i = np.repeat(np.arange(n), count)
-                within = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
-                j = order[np.repeat(lo, count) + within]
-                keep = i < j
-                found.append(np.stack([i[keep], j[keep]], axis=1))
+    # the cell itself and 13 of its 26 neighbours: each unordered pair of cells is visited once
+    offsets = [(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1) if (dx, dy, dz) >= (0, 0, 0)]
+    for dx, dy, dz in offsets:
+        target = key + (dx * dims[1] + dy) * dims[2] + dz
+        slot = np.minimum(np.searchsorted(cells, target), len(cells) - 1)
+        hit = cells[slot] == target
+        n_hit = np.where(hit, count[slot], 0)
+        total = int(n_hit.sum())
+        if total == 0:
+            continue
+        i = np.repeat(np.arange(n), n_hit)
+        within = np.arange(total) - np.repeat(np.cumsum(n_hit) - n_hit, n_hit)
+        j = order[np.repeat(start[slot], n_hit) + within]
+        keep = (i < j) if (dx, dy, dz) == (0, 0, 0) else np.ones(total, dtype=bool)
+        found.append(np.stack([np.minimum(i, j)[keep], np.maximum(i, j)[keep]], axis=1))
     if not found:
         return np.zeros((0, 2), dtype=np.int64)
     pairs = np.concatenate(found)
@@ -464,7 +465,9 @@ def _find_contacts(state: ClothState, system: ClothSystem, collider: BodyCollide
     if settings.self_collision:
         pairs = pair_finder(x, SELF_SEARCH_FACTOR * system.self_distance)
         if len(pairs):
-            pairs = pairs[~np.isin(pairs[:, 0] * system.n + pairs[:, 1], system.excluded)]
+            keys = pairs[:, 0] * system.n + pairs[:, 1]
+            slot = np.minimum(np.searchsorted(system.excluded, keys), max(len(system.excluded) - 1, 0))
+            pairs = pairs[system.excluded[slot] != keys] if len(system.excluded) else pairs
             pairs = pairs[system.free[pairs[:, 0]] | system.free[pairs[:, 1]]]
     return x, _Contacts(ids, normal, point, pairs)
 
