@@ -211,31 +211,29 @@ def panel_area_cm2(panel: Panel) -> float:
     return float(0.5 * (p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]).sum())
 
 
-def _segments_cross(a0, a1, b0, b1) -> np.ndarray:
-    """``(n, m) bool``: segment ``a0[i]→a1[i]`` properly crosses ``b0[j]→b1[j]``."""
+def _self_intersection(panel: Panel) -> tuple[int, int] | None:
+    """The first pair of edges of ``panel`` whose polylines cross or touch (not at a shared corner), or ``None``."""
+    polys = [edge_polyline(panel, i)[:-1] for i in range(len(panel.edges))]
+    owner = np.concatenate([np.full(len(p), i) for i, p in enumerate(polys)])
+    a0 = np.concatenate(polys)
+    a1 = np.roll(a0, -1, axis=0)
+    n = len(a0)
+
     def orient(p, q, r):
         return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
 
-    A0, A1 = a0[:, None], a1[:, None]
-    B0, B1 = b0[None], b1[None]
-    d1, d2 = orient(A0, A1, B0), orient(A0, A1, B1)
-    d3, d4 = orient(B0, B1, A0), orient(B0, B1, A1)
-    return (d1 * d2 < 0) & (d3 * d4 < 0)
-
-
-def _self_intersection(panel: Panel) -> tuple[int, int] | None:
-    """The first pair of edges of ``panel`` whose polylines cross, or ``None``."""
-    polys = [edge_polyline(panel, i) for i in range(len(panel.edges))]
-    n = len(polys)
-    for i in range(n):
-        for j in range(i, n):
-            a, b = polys[i], polys[j]
-            hit = _segments_cross(a[:-1], a[1:], b[:-1], b[1:])
-            if i == j:
-                hit = np.triu(hit, 2)  # neighbouring segments of one edge share a point
-            if hit.any():
-                return i, j
-    return None
+    P0, P1, Q0, Q1 = a0[:, None], a1[:, None], a0[None], a1[None]
+    d1, d2, d3, d4 = orient(P0, P1, Q0), orient(P0, P1, Q1), orient(Q0, Q1, P0), orient(Q0, Q1, P1)
+    collinear = (d1 == 0) & (d2 == 0)
+    hit = (d1 * d2 <= 0) & (d3 * d4 <= 0) & ~collinear
+    k = np.arange(n)
+    gap = np.abs(k[:, None] - k[None])
+    hit &= (gap > 1) & (gap < n - 1)  # neighbouring segments share an end point
+    hit = np.triu(hit)
+    if not hit.any():
+        return None
+    i, j = np.argwhere(hit)[0]
+    return int(owner[i]), int(owner[j])
 
 
 # --------------------------------------------------------------------------- parsing
