@@ -3,55 +3,157 @@
 ``build_garment(pattern)`` drapes a pattern on the template body; the same
 ``drape_pattern`` drapes it on any body (the ``drape`` fitting method). The
 result is deterministic: the same pattern and body give the same points.
+
+Draping runs in three phases, each an XPBD simulation continuing the last:
+
+1. **sew** — no gravity, no attachments; the panels, placed around the body,
+   are pulled together along their seams around a *shrunken* body (every body
+   vertex moved towards its bone), so seams that would cut through a shoulder
+   or a hip close outside it;
+2. **grow** — the body grows back to its own size, pushing the sewn garment
+   out ahead of it;
+3. **settle** — gravity on; the attachments (waist, collar) hold where they are
+   on the body for a while, then let go; the garment comes to rest (the stop
+   rule) or the step limit ends it.
+
+Then the seams are welded and a short relax closes what is left of the gaps.
 """
 
 from __future__ import annotations
 
 import logging
 import time
+from dataclasses import dataclass, replace
 from pathlib import Path
+
+import numpy as np
 
 from ._types import BodySurface, ClothMesh, Garment
 from .body import TEMPLATE_MODEL, template_body
 
 log = logging.getLogger(__name__)
 
-__all__ = ["drape_pattern", "build_garment", "WELD_RELAX_STEPS"]
+#: m/s: seams that close as fast as the solver can pull them (stitches, not sewing).
+UNCAPPED_SEAM_SPEED = 1e3
+__all__ = ["DrapeSettings", "drape_pattern", "build_garment", "shrunken_body"]
 
-#: Steps that settle the welded garment after sewing (closes what is left of the seam gaps).
-WELD_RELAX_STEPS = 20
+
+@dataclass(frozen=True)
+class DrapeSettings:
+    """The phases of :func:`drape_pattern` (seconds of simulated time at 60 steps per second).
+
+    Attributes:
+        sew_steps: steps of the sewing phase at most (it ends early once every seam is closed).
+        seam_closed: m; a seam pair this close counts as sewn.
+        grow_steps: steps over which the body grows back.
+        settle_steps: steps of the settling phase at most.
+        hold_steps: steps the attachments hold during settling.
+        damping: 1/s, all phases (quasi-static draping: the drape, not the motion, matters).
+        stop_speed: m/s, the settling phase's stop rule.
+        relax_steps: steps of the relax after welding.
+    """
+
+    sew_steps: int = 200
+    seam_closed: float = 0.004
+    grow_steps: int = 40
+    settle_steps: int = 360
+    hold_steps: int = 30
+    damping: float = 6.0
+    stop_speed: float = 0.03
+    relax_steps: int = 20
+
+
+def shrunken_body(body: BodySurface, fraction: float) -> np.ndarray:
+    """``(V, 3)`` body points moved towards their dominant joint's bone, to ``fraction`` of their distance.
+
+    The bone of joint ``j`` runs from ``j`` to its first child (a point for leaves).
+    """
+    joints = np.asarray(body.rest_joints, dtype=np.float64)
+    child = np.arange(len(joints))
+    for j in range(len(joints) - 1, -1, -1):  # the first child wins: walk backwards
+        parent = int(body.parents[j])
+        if parent >= 0:
+            child[parent] = j
+    rows = np.arange(len(body.points))
+    dominant = np.asarray(body.joint_indices)[rows, np.argmax(body.joint_weights, axis=1)]
+    a, b = joints[dominant], joints[child[dominant]]
+    ab = b - a
+    t = np.einsum("ij,ij->i", body.points - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
+    bone = a + np.clip(t, 0.0, 1.0)[:, None] * ab
+    return bone + fraction * (body.points - bone)
 
 
 def drape_pattern(pattern, body: BodySurface, *, resolution_cm: float | None = None, collider=None,
-                  settings=None) -> tuple[ClothMesh, object]:
-    """Drape ``pattern`` on ``body`` (rest pose): the welded mesh with its draped points and the sim result.
+                  drape: DrapeSettings = DrapeSettings()) -> tuple[ClothMesh, object]:
+    """Drape ``pattern`` on ``body`` (rest pose): the welded mesh with its draped points, and the last sim result.
 
     Args:
         pattern: a :class:`~fiton_usd.garments.pattern.Pattern`.
         body: the body, whose rest joints place the panels (``placement.place``).
         resolution_cm: mesh edge length (default: the pattern's).
-        collider: collision surface (default: the body alone).
-        settings: :class:`~fiton_usd.garments.sim.SimSettings` (default settings).
+        collider: what the garment settles on (default: the body alone; inner layers join it
+            for an outer garment). Sewing and growing use the body alone.
+        drape: the phases (see the module docstring).
     """
     from .collision import BodyCollider
     from .mesher import mesh_pattern, weld
     from .placement import place
-    from .sim import SimSettings, relax, simulate
+    from .sim import ClothSystem, SimSettings, relax, simulate
 
     started = time.perf_counter()
     flat = mesh_pattern(pattern, resolution_cm=resolution_cm)
     placed = place(flat, pattern, body.joint_names, body.rest_joints)
-    if collider is None:
-        collider = BodyCollider(body.points, body.triangles)
-    result = simulate(placed, pattern.fabric, collider, settings or SimSettings())
-    sewn = ClothMesh(points=result.points, triangles=placed.triangles, rest_xy=placed.rest_xy,
-                     face_panel=placed.face_panel, panel_names=placed.panel_names, seams=placed.seams,
-                     attachments=placed.attachments)
+    fabric = pattern.fabric
+    base = SimSettings(damping=drape.damping, gravity_ramp_time=0.0, seam_ramp_time=0.0,
+                       attachment_release_time=0.0, stop_speed=drape.stop_speed)
+    system = ClothSystem(placed, fabric, self_distance=base.self_distance)
+    seams = placed.seams
+
+    # 1. sew weightless around the body; panels are placed so seams close outside it
+    moving = BodyCollider(body.points, body.triangles)
+    sew = replace(base, gravity=(0.0, 0.0, 0.0), max_steps=drape.sew_steps, stop_speed=0.0)  # ends when sewn
+
+    def closed(_index, s):
+        gap = np.linalg.norm(s.x[seams[:, 0]] - s.x[seams[:, 1]], axis=1).max() if len(seams) else 0.0
+        if gap < drape.seam_closed:
+            raise _Sewn(s)
+
+    try:
+        result = simulate(placed, fabric, moving, sew, system=system, callback=closed)
+        x, v = result.points, result.velocities
+    except _Sewn as done:
+        x, v = done.state.x, done.state.v
+    gaps = np.linalg.norm(x[seams[:, 0]] - x[seams[:, 1]], axis=1) if len(seams) else np.zeros(1)
+    if gaps.max() > drape.seam_closed:
+        log.warning("%s: %d of %d seam pairs still open after sewing (widest %.0f mm); welding closes them",
+                    pattern.info.id, int(np.sum(gaps > drape.seam_closed)), len(gaps), 1000 * gaps.max())
+    sew_gap = float(gaps.max())
+
+    # 3. settle under gravity; the attachments hold where they now are for a while
+    settle_on = collider if collider is not None else moving
+    targets = {name: x[ids] for name, ids in placed.attachments.items()}
+    # sewn seams hold like stitches now: no cap on how fast they pull together
+    settle = replace(base, max_steps=drape.settle_steps, seam_max_speed=UNCAPPED_SEAM_SPEED,
+                     attachment_release_time=drape.hold_steps * base.dt, gravity_ramp_time=0.25)
+    result = simulate(replace(placed, points=x), fabric, settle_on, settle, system=system, velocities=v,
+                      targets=targets)
+
+    # weld the seams and close what is left of the gaps
+    sewn = replace(placed, points=result.points)
     welded, _ = weld(sewn)
-    welded.points = relax(welded.points, welded, pattern.fabric, collider, steps=WELD_RELAX_STEPS).points
-    log.info("draped %s: %d vertices, %d steps, %.1f s", pattern.info.id, len(welded.points), result.steps,
+    welded.points = relax(welded.points, welded, fabric, settle_on, steps=drape.relax_steps).points
+    log.info("draped %s: %d vertices, seams %.1f mm after sewing, %d settling steps (at rest: %s), %.1f s",
+             pattern.info.id, len(welded.points), 1000 * sew_gap, result.steps, result.converged,
              time.perf_counter() - started)
     return welded, result
+
+
+class _Sewn(Exception):
+    """Ends the sewing phase early (raised from the simulation's callback)."""
+
+    def __init__(self, state):
+        super().__init__("sewn")
+        self.state = state
 
 
 def build_garment(pattern_path: str | Path, *, resolution_cm: float | None = None) -> Garment:
@@ -66,4 +168,3 @@ def build_garment(pattern_path: str | Path, *, resolution_cm: float | None = Non
     mesh, _ = drape_pattern(pattern, template_body(), resolution_cm=resolution_cm)
     return Garment(info=pattern.info, fabric=pattern.fabric, mesh=mesh, template=TEMPLATE_MODEL,
                    pattern=str(pattern_path), regression=None)
-
