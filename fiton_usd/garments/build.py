@@ -4,19 +4,19 @@
 ``drape_pattern`` drapes it on any body (the ``drape`` fitting method). The
 result is deterministic: the same pattern and body give the same points.
 
-Draping runs in three phases, each an XPBD simulation continuing the last:
+Draping runs in phases, each an XPBD simulation continuing the last:
 
-1. **sew** — no gravity, no attachments; the panels, placed around the body,
-   are pulled together along their seams around a *shrunken* body (every body
-   vertex moved towards its bone), so seams that would cut through a shoulder
-   or a hip close outside it;
-2. **grow** — the body grows back to its own size, pushing the sewn garment
-   out ahead of it;
-3. **settle** — gravity on; the attachments (waist, collar) hold where they are
-   on the body for a while, then let go; the garment comes to rest (the stop
-   rule) or the step limit ends it.
+1. **sew** — weightless, no attachments: the panels, placed around the body
+   (``placement``), are pulled together along their seams, colliding with the
+   body; it ends when every seam pair is closed or after ``sew_steps``;
+2. **settle** — gravity on; every attachment (collar, waist) holds where it now
+   is for ``hold_steps``, then the collar lets go while a waistband keeps
+   holding (:data:`HELD_ATTACHMENTS`: a belt or elastic, without which heavy
+   bottoms slide off the hips); it ends at rest (the stop rule) or after
+   ``settle_steps``.
 
-Then the seams are welded and a short relax closes what is left of the gaps.
+Then the seams are welded (each pair becomes one vertex) and a short relax
+closes what is left of the gaps.
 """
 
 from __future__ import annotations
@@ -33,9 +33,11 @@ from .body import TEMPLATE_MODEL, template_body
 
 log = logging.getLogger(__name__)
 
+#: Attachments that hold through the whole settling phase (the others let go after ``hold_steps``).
+HELD_ATTACHMENTS = ("waist",)
 #: m/s: seams that close as fast as the solver can pull them (stitches, not sewing).
 UNCAPPED_SEAM_SPEED = 1e3
-__all__ = ["DrapeSettings", "drape_pattern", "build_garment", "shrunken_body"]
+__all__ = ["DrapeSettings", "drape_pattern", "build_garment", "held_vertices", "HELD_ATTACHMENTS"]
 
 
 @dataclass(frozen=True)
@@ -61,26 +63,6 @@ class DrapeSettings:
     damping: float = 6.0
     stop_speed: float = 0.03
     relax_steps: int = 20
-
-
-def shrunken_body(body: BodySurface, fraction: float) -> np.ndarray:
-    """``(V, 3)`` body points moved towards their dominant joint's bone, to ``fraction`` of their distance.
-
-    The bone of joint ``j`` runs from ``j`` to its first child (a point for leaves).
-    """
-    joints = np.asarray(body.rest_joints, dtype=np.float64)
-    child = np.arange(len(joints))
-    for j in range(len(joints) - 1, -1, -1):  # the first child wins: walk backwards
-        parent = int(body.parents[j])
-        if parent >= 0:
-            child[parent] = j
-    rows = np.arange(len(body.points))
-    dominant = np.asarray(body.joint_indices)[rows, np.argmax(body.joint_weights, axis=1)]
-    a, b = joints[dominant], joints[child[dominant]]
-    ab = b - a
-    t = np.einsum("ij,ij->i", body.points - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
-    bone = a + np.clip(t, 0.0, 1.0)[:, None] * ab
-    return bone + fraction * (body.points - bone)
 
 
 def drape_pattern(pattern, body: BodySurface, *, resolution_cm: float | None = None, collider=None,
@@ -129,23 +111,36 @@ def drape_pattern(pattern, body: BodySurface, *, resolution_cm: float | None = N
                     pattern.info.id, int(np.sum(gaps > drape.seam_closed)), len(gaps), 1000 * gaps.max())
     sew_gap = float(gaps.max())
 
-    # 3. settle under gravity; the attachments hold where they now are for a while
+    # 3. settle under gravity: every attachment holds where it now is for a while; a waistband
+    #    keeps holding (a belt or elastic: friction alone lets heavy bottoms slide off the hips)
     settle_on = collider if collider is not None else moving
     targets = {name: x[ids] for name, ids in placed.attachments.items()}
-    # sewn seams hold like stitches now: no cap on how fast they pull together
-    settle = replace(base, max_steps=drape.settle_steps, seam_max_speed=UNCAPPED_SEAM_SPEED,
-                     attachment_release_time=drape.hold_steps * base.dt, gravity_ramp_time=0.25)
+    settle = replace(base, max_steps=drape.hold_steps, seam_max_speed=UNCAPPED_SEAM_SPEED,
+                     attachment_release_time=drape.settle_steps * base.dt, gravity_ramp_time=0.25, stop_speed=0.0)
     result = simulate(replace(placed, points=x), fabric, settle_on, settle, system=system, velocities=v,
                       targets=targets)
+    belts = {name: ids for name, ids in placed.attachments.items() if name in HELD_ATTACHMENTS}
+    held = replace(placed, points=result.points, attachments=belts)
+    settle = replace(settle, max_steps=drape.settle_steps - drape.hold_steps, stop_speed=drape.stop_speed,
+                     gravity_ramp_time=0.0)
+    result = simulate(held, fabric, settle_on, settle, system=ClothSystem(held, fabric), velocities=result.velocities,
+                      targets={name: targets[name] for name in belts})
 
     # weld the seams and close what is left of the gaps
     sewn = replace(placed, points=result.points)
     welded, _ = weld(sewn)
-    welded.points = relax(welded.points, welded, fabric, settle_on, steps=drape.relax_steps).points
+    welded.points = relax(welded.points, welded, fabric, settle_on, steps=drape.relax_steps,
+                          pins=held_vertices(welded)).points
     log.info("draped %s: %d vertices, seams %.1f mm after sewing, %d settling steps (at rest: %s), %.1f s",
              pattern.info.id, len(welded.points), 1000 * sew_gap, result.steps, result.converged,
              time.perf_counter() - started)
     return welded, result
+
+
+def held_vertices(cloth: ClothMesh) -> np.ndarray | None:
+    """Vertex ids of the attachments in :data:`HELD_ATTACHMENTS` (a waistband), or ``None``."""
+    ids = [np.asarray(v, dtype=np.int64) for k, v in cloth.attachments.items() if k in HELD_ATTACHMENTS]
+    return np.unique(np.concatenate(ids)) if ids else None
 
 
 class _Sewn(Exception):

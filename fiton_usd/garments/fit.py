@@ -206,7 +206,10 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
         started = time.perf_counter()  # the binding is made once per garment, not per fit
         points = carry_binding(binding, shaped.points, shaped.triangles)
         if relax_steps > 0:
-            points = relax(points, garment.mesh, garment.fabric, collider, steps=relax_steps).points
+            from .build import held_vertices
+
+            points = relax(points, garment.mesh, garment.fabric, collider, steps=relax_steps,
+                           pins=held_vertices(garment.mesh)).points
     else:
         from .build import drape_pattern
         from .pattern import load_pattern
