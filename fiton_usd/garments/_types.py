@@ -113,6 +113,8 @@ class Garment:
         template: body the drape was made on (``open-body``: shape zero, rest pose).
         pattern: path of the pattern file, or ``None`` for an imported mesh.
         regression: ``regression`` fitting data (see ``fit``), or ``None`` before training.
+        resolution_cm: the mesh edge length the pattern was meshed at (the ``drape`` fit
+            meshes it again at the same one, so the vertices correspond).
     """
 
     info: GarmentInfo
@@ -121,6 +123,7 @@ class Garment:
     template: str = "open-body"
     pattern: str | None = None
     regression: dict | None = None
+    resolution_cm: float | None = None
 
     @property
     def uv(self) -> np.ndarray:

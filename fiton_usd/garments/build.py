@@ -107,7 +107,7 @@ def drape_pattern(pattern, body: BodySurface, *, resolution_cm: float | None = N
         x, v = done.state.x, done.state.v
     gaps = np.linalg.norm(x[seams[:, 0]] - x[seams[:, 1]], axis=1) if len(seams) else np.zeros(1)
     if gaps.max() > drape.seam_closed:
-        log.warning("%s: %d of %d seam pairs still open after sewing (widest %.0f mm); welding closes them",
+        log.info("%s: %d of %d seam pairs still open after sewing (widest %.0f mm); welding closes them",
                     pattern.info.id, int(np.sum(gaps > drape.seam_closed)), len(gaps), 1000 * gaps.max())
     sew_gap = float(gaps.max())
 
@@ -162,4 +162,5 @@ def build_garment(pattern_path: str | Path, *, resolution_cm: float | None = Non
     pattern = load_pattern(pattern_path)
     mesh, _ = drape_pattern(pattern, template_body(), resolution_cm=resolution_cm)
     return Garment(info=pattern.info, fabric=pattern.fabric, mesh=mesh, template=TEMPLATE_MODEL,
-                   pattern=str(pattern_path), regression=None)
+                   pattern=str(pattern_path), regression=None,
+                   resolution_cm=resolution_cm if resolution_cm is not None else pattern.resolution_cm)

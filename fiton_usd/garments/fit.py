@@ -214,7 +214,8 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
         from .build import drape_pattern
         from .pattern import load_pattern
 
-        cloth, result = drape_pattern(load_pattern(garment.pattern), body, collider=collider)
+        cloth, result = drape_pattern(load_pattern(garment.pattern), body, resolution_cm=garment.resolution_cm,
+                                      collider=collider)
         if not np.array_equal(cloth.triangles, garment.mesh.triangles):
             raise InputError(f"garment {garment.info.id!r}: its pattern {garment.pattern} no longer meshes to the "
                              "catalogue topology; rebuild it with `fiton garment build`")

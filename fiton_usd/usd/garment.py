@@ -125,7 +125,8 @@ def _author_material(stage: Usd.Stage, root: Sdf.Path, info: GarmentInfo, textur
     return mat
 
 
-def _author_cloth(stage: Usd.Stage, path: Sdf.Path, mesh: ClothMesh, uv: np.ndarray) -> UsdGeom.Mesh:
+def _author_cloth(stage: Usd.Stage, path: Sdf.Path, mesh: ClothMesh, uv: np.ndarray,
+                  resolution_cm: float | None = None) -> UsdGeom.Mesh:
     points = np.asarray(mesh.points, dtype=np.float32)
     tris = np.asarray(mesh.triangles, dtype=np.int32)
     cloth = UsdGeom.Mesh.Define(stage, path)
@@ -157,6 +158,8 @@ def _author_cloth(stage: Usd.Stage, path: Sdf.Path, mesh: ClothMesh, uv: np.ndar
     extra = {"panelNames": list(mesh.panel_names)}
     if mesh.attachments:
         extra["attachments"] = {k: [int(v) for v in ids] for k, ids in mesh.attachments.items()}
+    if resolution_cm is not None:
+        extra["resolutionCm"] = float(resolution_cm)
     cloth.GetPrim().SetCustomDataByKey("fiton", vt_dictionary(extra))
     return cloth
 
@@ -221,7 +224,7 @@ def write_garment(garment: Garment, out_dir: str | Path) -> Path:
         prim.GetAttribute(f"fiton:garment:{key}").Set(value)
     if garment.pattern:
         prim.GetAttribute("fiton:garment:sourcePattern").Set(Sdf.AssetPath(_relative(Path(garment.pattern), out_dir)))
-    cloth = _author_cloth(stage, root_path.AppendChild("Cloth"), garment.mesh, garment.uv)
+    cloth = _author_cloth(stage, root_path.AppendChild("Cloth"), garment.mesh, garment.uv, garment.resolution_cm)
     material = _author_material(stage, root_path, info, texture_rel)
     UsdShade.MaterialBindingAPI.Apply(cloth.GetPrim()).Bind(material)
     extent = cloth.GetExtentAttr().Get()
@@ -326,8 +329,9 @@ def read_garment(path: str | Path) -> Garment:
     pattern_path = (pattern.resolvedPath or pattern.path) if isinstance(pattern, Sdf.AssetPath) and pattern.path \
         else None
     template = str(prim.GetAttribute("fiton:garment:template").Get() or "open-body")
+    resolution = data.get("resolutionCm")
     return Garment(info=info, fabric=fabric, mesh=mesh, template=template, pattern=pattern_path,
-                   regression=regression)
+                   regression=regression, resolution_cm=None if resolution is None else float(resolution))
 
 
 # ----------------------------------------------------------------------------------- registry

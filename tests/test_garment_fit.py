@@ -1,0 +1,96 @@
+"""Draping patterns and fitting garments to bodies of other shapes (garments.build, garments.fit)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fiton_usd.errors import InputError
+from fiton_usd.garments import Garment
+from fiton_usd.garments.body import body_of_shape, template_body
+from fiton_usd.garments.build import build_garment, drape_pattern
+from fiton_usd.garments.collision import BodyCollider
+from fiton_usd.garments.fit import (
+    INSIDE_DEPTH,
+    bind_to_surface,
+    carry_binding,
+    fit_garment,
+    fit_scale_translation,
+    regression_transform,
+)
+from fiton_usd.garments.pattern import load_pattern
+from fiton_usd.usd.garment import catalog_dir
+
+#: A coarse mesh keeps the drapes of these tests to seconds; the figures hold at any resolution.
+COARSE_CM = 3.0
+SHORTS = catalog_dir() / "shorts" / "shorts.pattern.json"
+#: Two seeded bodies well away from the template (first shape coefficients, in σ).
+SHAPES = (np.array([1.2, -0.8, 0.6, 0.0, 0.5]), np.array([-1.0, 0.9, -0.5, 0.4, 0.0]))
+
+
+@pytest.fixture(scope="module")
+def shorts() -> Garment:
+    return build_garment(SHORTS, resolution_cm=COARSE_CM)
+
+
+def test_draped_shorts_sit_on_the_hips_outside_the_body(shorts):
+    body = template_body()
+    distance = BodyCollider(body.points, body.triangles).signed_distance(shorts.mesh.points)[0]
+    assert np.mean(distance < -INSIDE_DEPTH) <= 0.005
+    waist = np.unique(shorts.mesh.attachments["waist"])
+    assert 0.9 < shorts.mesh.points[waist, 1].mean() < 1.1  # the waistband stays at the waist
+    assert shorts.mesh.points[:, 1].min() > 0.4  # the legs end above the knees, not on the floor
+    assert len(shorts.mesh.seams) == 0  # welded
+
+
+def test_drape_is_deterministic(shorts):
+    again, _ = drape_pattern(load_pattern(SHORTS), template_body(), resolution_cm=COARSE_CM)
+    np.testing.assert_array_equal(again.points, shorts.mesh.points)
+
+
+def test_surface_binding_carried_to_the_same_body_is_the_identity(shorts):
+    body = template_body()
+    binding = bind_to_surface(shorts.mesh.points, body.points, body.triangles)
+    np.testing.assert_allclose(carry_binding(binding, body.points, body.triangles), shorts.mesh.points, atol=1e-9)
+
+
+def test_scale_and_translation_of_a_known_transform_are_recovered():
+    rng = np.random.default_rng(3)
+    source = rng.normal(size=(200, 3))
+    centre = np.array([0.1, 1.0, 0.0])
+    truth = np.array([1.1, 0.95, 1.05, 0.02, -0.03, 0.01])
+    target = truth[:3] * (source - centre) + centre + truth[3:]
+    np.testing.assert_allclose(fit_scale_translation(source, target, centre), truth, atol=1e-12)
+    regression = {"shape_dims": 2, "coef": [truth.tolist(), [0.0] * 6, [0.0] * 6], "centre": centre.tolist()}
+    np.testing.assert_allclose(regression_transform(regression, np.array([5.0, -5.0])), truth)
+
+
+@pytest.mark.parametrize("shape", SHAPES, ids=["larger", "smaller"])
+def test_surface_fit_matches_the_drape_within_the_issue_figures(shorts, shape):
+    body = body_of_shape(shape)
+    reference = fit_garment(shorts, body, method="drape")
+    fitted = fit_garment(shorts, body, method="surface")
+    error_mm = np.linalg.norm(fitted.points - reference.points, axis=1) * 1000
+    assert np.median(error_mm) <= 10.0
+    assert fitted.figures["inside_share"] <= 0.005
+    assert not np.allclose(fitted.points, shorts.mesh.points, atol=5e-3)  # it did follow the new body
+
+
+def test_fitted_weights_are_normalised_and_follow_the_legs(shorts):
+    fitted = fit_garment(shorts, body_of_shape(SHAPES[0]), method="surface")
+    np.testing.assert_allclose(fitted.joint_weights.sum(axis=1), 1.0, atol=1e-5)
+    assert fitted.joint_weights.min() >= 0
+    names = [fitted.joint_names[j] for j in fitted.joint_indices[:, 0]]
+    low = fitted.points[:, 1] < 0.7
+    assert {n for n, is_low in zip(names, low, strict=True) if is_low} <= {"thigh_l", "thigh_r", "calf_l", "calf_r"}
+
+
+def test_bad_fitting_requests_are_refused_with_the_fix(shorts):
+    body = template_body()
+    with pytest.raises(InputError, match="choose one of surface, regression, drape"):
+        fit_garment(shorts, body, method="bogus")
+    with pytest.raises(InputError, match="no trained regression"):
+        fit_garment(shorts, body, method="regression")
+    imported = Garment(info=shorts.info, fabric=shorts.fabric, mesh=shorts.mesh, pattern=None)
+    with pytest.raises(InputError, match="cannot be draped"):
+        fit_garment(imported, body, method="drape")
