@@ -39,13 +39,20 @@ from .body import TEMPLATE_MODEL, model_body, template_body
 log = logging.getLogger(__name__)
 
 __all__ = ["METHODS", "SurfaceBinding", "fit_garment", "bind_to_surface", "carry_binding",
-           "regression_transform", "fit_scale_translation", "inside_fraction", "template_binding"]
+           "regression_transform", "fit_scale_translation", "inside_fraction", "template_binding", "support_garment"]
 
 METHODS = ("surface", "regression", "drape")
+#: m beyond the fabric's thickness a moved garment is pushed out of the body (the simulator's margin).
+COLLISION_CLEARANCE = 0.002
 #: Depth beyond which a garment vertex counts as inside the body (issue 6: 1 mm).
 INSIDE_DEPTH = 1e-3
 #: Steps of the XPBD relax after the surface transfer.
-SURFACE_RELAX_STEPS = 30
+SURFACE_RELAX_STEPS = 20
+#: Share of the extra height a transferred top is lifted by before the relax. A body
+#: taller than the template stretches the transfer; the drape, cut to the pattern's size,
+#: hangs higher from the shoulders, and friction keeps a relaxed transfer from climbing
+#: there itself (0.6 is the best single value on the catalogue: tools/eval_garments.py).
+SURFACE_LIFT = 0.6
 
 
 @dataclass
@@ -157,6 +164,52 @@ def template_binding(garment: Garment):
     return _template_data(garment.info.id, points.tobytes(), triangles.tobytes())
 
 
+def _anchor_shift(garment: Garment, held: np.ndarray, body: BodySurface) -> float:
+    """Vertical move (m) that puts a held waistband where the pattern's placement puts it on ``body``.
+
+    A draped waistband stays where sewing left it, which the placement anchors
+    (joints) decide; the surface transfer follows the skin instead.
+    """
+    from .pattern import load_pattern
+    from .placement import anchor_frames
+
+    pattern = load_pattern(garment.pattern)
+    template = template_body()
+    before = anchor_frames(template.joint_names, template.rest_joints)
+    after = anchor_frames(body.joint_names, body.rest_joints)
+    face_of = np.full(len(garment.mesh.points), -1)
+    face_of[garment.mesh.triangles.ravel()] = np.repeat(np.arange(len(garment.mesh.triangles)), 3)
+    names = garment.mesh.panel_names
+    moved = []
+    for v in held:
+        anchor = pattern.panel(names[garment.mesh.face_panel[face_of[v]]]).placement.anchor
+        (o0, r0), (o1, r1) = before[anchor], after[anchor]
+        moved.append(o1 + r1 @ (r0.T @ (garment.mesh.points[v] - o0)))
+    return float(np.mean(np.asarray(moved)[:, 1]))
+
+
+def support_garment(garment: Garment, points: np.ndarray, body: BodySurface, collider):
+    """Put a transferred garment where it hangs from: ``(points (G, 3), pinned vertex ids or None)``.
+
+    A garment with a waistband (``build.HELD_ATTACHMENTS``) moves vertically so the
+    band sits where the pattern's placement puts it, out of the body, and the band
+    is pinned through the relax; any other garment, when the transfer stretched it
+    taller than on the template, is lifted by :data:`SURFACE_LIFT` of the extra height.
+    """
+    from .build import held_vertices
+    from .collision import push_out
+
+    held = held_vertices(garment.mesh)
+    points = np.array(points, dtype=np.float64)
+    if held is not None and garment.pattern is not None:
+        points[:, 1] += _anchor_shift(garment, held, body) - points[held, 1].mean()
+        points = push_out(points, collider, garment.fabric.thickness + COLLISION_CLEARANCE)
+    elif held is None:
+        extra = np.ptp(points[:, 1]) - np.ptp(garment.mesh.points[:, 1])
+        points[:, 1] += SURFACE_LIFT * max(extra, 0.0)
+    return points, held
+
+
 def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface", under=(),
                 relax_steps: int = SURFACE_RELAX_STEPS) -> FittedGarment:
     """Fit ``garment`` to ``body`` (rest pose) and skin it to the body's skeleton.
@@ -205,11 +258,9 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
         binding, indices, weights = template_binding(garment)
         started = time.perf_counter()  # the binding is made once per garment, not per fit
         points = carry_binding(binding, shaped.points, shaped.triangles)
+        points, held = support_garment(garment, points, body, collider)
         if relax_steps > 0:
-            from .build import held_vertices
-
-            points = relax(points, garment.mesh, garment.fabric, collider, steps=relax_steps,
-                           pins=held_vertices(garment.mesh)).points
+            points = relax(points, garment.mesh, garment.fabric, collider, steps=relax_steps, pins=held).points
     else:
         from .build import drape_pattern
         from .pattern import load_pattern
