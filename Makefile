@@ -30,6 +30,12 @@ demo: setup
 	$(BIN)/fiton validate renders/demo/Sample/Sample.usda
 	$(BIN)/fiton render renders/demo/Sample/Sample.usda --size 384x512 --spp 16 --denoise --out renders/demo/sample
 	$(BIN)/fiton render renders/demo/Sample/Sample.usda --focus head --size 512x512 --spp 32 --denoise --out renders/demo/sample_head
+	$(BIN)/fiton garment list
+	$(BIN)/fiton dress renders/demo/Sample/Sample.usda --garments tshirt,trousers,jacket --out renders/demo/looks/Sample.usda
+	$(BIN)/fiton validate renders/demo/looks/Sample.usda
+	$(BIN)/fiton render renders/demo/looks/Sample.usda --clip rest --variant outer=none --size 384x512 --spp 16 --denoise --out renders/demo/look
+	$(BIN)/fiton render renders/demo/looks/Sample.usda --clip rest --all-variants --size 192x256 --spp 8 --out renders/demo/outfits
+	$(BIN)/fiton render renders/demo/looks/Sample.usda --clip arms_raise --time 24 --size 384x512 --spp 16 --denoise --out renders/demo/look_arms_raise
 
 test: setup
 	$(BIN)/python -m pytest -q
@@ -38,11 +44,18 @@ bench: setup
 	$(BIN)/python tools/bench_models.py
 	$(BIN)/python tools/bench_render.py
 	$(BIN)/python tools/bench_head.py
+	$(BIN)/python tools/bench_cloth.py
+	$(BIN)/python tools/bench_garments.py
+	$(BIN)/python tools/bench_look.py
 
+# Every evaluation runs; the target fails (exit 1) if any missed its figures.
 eval: setup
-	$(BIN)/python tools/eval_models.py
-	$(BIN)/python tools/eval_photo.py --cases 20
-	$(BIN)/python -m pytest -q -m slow -p no:cacheprovider
+	@status=0; \
+	$(BIN)/python tools/eval_models.py || status=1; \
+	$(BIN)/python tools/eval_photo.py --cases 20 || status=1; \
+	$(BIN)/python tools/eval_garments.py --shapes 5 || status=1; \
+	$(BIN)/python -m pytest -q -m slow -p no:cacheprovider || status=1; \
+	exit $$status
 
 lint: setup
 	$(BIN)/ruff check fiton_usd tools tests

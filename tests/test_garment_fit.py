@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -100,3 +102,14 @@ def test_bad_fitting_requests_are_refused_with_the_fix(shorts):
     imported = Garment(info=shorts.info, fabric=shorts.fabric, mesh=shorts.mesh, pattern=None)
     with pytest.raises(InputError, match="cannot be draped"):
         fit_garment(imported, body, method="drape")
+
+
+def test_an_avatar_skin_in_another_vertex_order_gets_the_same_fit(shorts):
+    body = body_of_shape(SHAPES[0])
+    order = np.random.default_rng(5).permutation(len(body.points))
+    inverse = np.argsort(order)
+    shuffled = replace(body, points=body.points[order], triangles=inverse[body.triangles],
+                       joint_indices=body.joint_indices[order], joint_weights=body.joint_weights[order])
+    a = fit_garment(shorts, body, method="surface")
+    b = fit_garment(shorts, shuffled, method="surface")
+    np.testing.assert_allclose(b.points, a.points, atol=1e-4)

@@ -63,12 +63,10 @@ def template_body() -> BodySurface:
 def model_body(body: BodySurface) -> BodySurface | None:
     """The model body with ``body``'s shape and the template's topology, or ``None`` when not open-body.
 
-    An avatar with a stitched head has its own Skin topology; its shape
-    coefficients still give the template-topology body the surface binding needs.
+    An avatar's own Skin may have another vertex order or topology (a stitched
+    head, a cut neck); its shape coefficients still give the template-topology
+    body the surface binding is carried on. Collisions use the avatar's own skin.
     """
     if body.model != TEMPLATE_MODEL:
         return None
-    if len(body.points) == len(_model(TEMPLATE_MODEL).template) and body.triangles.shape == \
-            _model(TEMPLATE_MODEL).faces.shape:
-        return body
     return body_of_shape(body.shape)
