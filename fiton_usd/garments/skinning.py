@@ -31,6 +31,7 @@ from ..constants import MAX_SKIN_INFLUENCES, MIN_SKIN_WEIGHT
 from ..errors import InputError, ShapeError
 from ..models._core import rigid_transforms, rodrigues
 from ._types import BodySurface
+from .collision import closest_points_on_triangles
 
 log = logging.getLogger(__name__)
 
@@ -99,48 +100,8 @@ def _check_triangles(name: str, triangles, num_points: int) -> np.ndarray:
 
 
 def _project(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Barycentric coordinates ``(..., 3)`` of the closest point to ``p`` on triangle ``abc`` (Ericson §5.1.5)."""
-    ab, ac = b - a, c - a
-    d1 = np.einsum("...i,...i->...", ab, p - a)
-    d2 = np.einsum("...i,...i->...", ac, p - a)
-    d3 = np.einsum("...i,...i->...", ab, p - b)
-    d4 = np.einsum("...i,...i->...", ac, p - b)
-    d5 = np.einsum("...i,...i->...", ab, p - c)
-    d6 = np.einsum("...i,...i->...", ac, p - c)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-
-    def ratio(num, den):
-        return num / np.where(np.abs(den) > 0.0, den, 1.0)
-
-    # Interior first, then the Voronoi regions of edges and corners overwrite it,
-    # in reverse order of Ericson's tests so that his first match wins.
-    v = ratio(vb, va + vb + vc)
-    w = ratio(vc, va + vb + vc)
-    bary = np.stack([1.0 - v - w, v, w], axis=-1)
-    regions = [
-        ((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), lambda: ratio(d4 - d3, (d4 - d3) + (d5 - d6)), (0, 1, 2)),
-        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), lambda: ratio(d2, d2 - d6), (0, 2, 1)),
-        ((d6 >= 0) & (d5 <= d6), None, 2),
-        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), lambda: ratio(d1, d1 - d3), (0, 1, 2)),
-        ((d3 >= 0) & (d4 <= d3), None, 1),
-        ((d1 <= 0) & (d2 <= 0), None, 0),
-    ]
-    for k, (mask, param, corners) in enumerate(regions):
-        if not mask.any():
-            continue
-        if param is None:  # a corner
-            bary[mask] = np.eye(3)[corners]
-            continue
-        t = param()[mask]
-        out = np.zeros((len(t), 3))
-        if k == 0:  # edge bc: (0, 1 - t, t)
-            out[:, 1], out[:, 2] = 1.0 - t, t
-        elif k == 1:  # edge ac: (1 - t, 0, t)
-            out[:, 0], out[:, 2] = 1.0 - t, t
-        else:  # edge ab: (1 - t, t, 0)
-            out[:, 0], out[:, 1] = 1.0 - t, t
-        bary[mask] = out
-    return bary
+    """Barycentric coordinates ``(..., 3)`` of the closest point to ``p`` on triangle ``abc``."""
+    return closest_points_on_triangles(p, a, b, c)[1]
 
 
 def _surface_samples(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
