@@ -17,10 +17,19 @@ __all__ = [
 ]
 
 
+class DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """``--help`` that shows each option's default, unless it is None or the help already says it."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.default is None or "default" in text or action.default is argparse.SUPPRESS:
+            return text
+        return super()._get_help_string(action)
+
+
 def subcommand(sub: argparse._SubParsersAction, name: str, summary: str) -> argparse.ArgumentParser:
     """A subcommand parser whose ``--help`` shows every default."""
-    return sub.add_parser(name, help=summary, description=summary + ".",
-                          formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    return sub.add_parser(name, help=summary, description=summary + ".", formatter_class=DefaultsFormatter)
 
 
 def add_observation_inputs(p: argparse.ArgumentParser) -> None:

@@ -26,6 +26,7 @@ from . import (
     render_cmd,
     validate_cmd,
 )
+from ._args import DefaultsFormatter
 
 log = logging.getLogger(__name__)
 
@@ -42,7 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fiton",
         description="One photo of a person to a personalised, animatable, dressable avatar in OpenUSD.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=DefaultsFormatter,
     )
     parser.add_argument("--version", action="version", version=f"fiton-usd {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0,
