@@ -48,7 +48,7 @@ from .avatar import vertex_normals
 
 log = logging.getLogger(__name__)
 
-__all__ = ["read_body", "write_look", "LOOK_SLOTS", "NO_GARMENT", "look_variants"]
+__all__ = ["read_body", "write_look", "LOOK_SLOTS", "NO_GARMENT", "look_variants", "push_out_posed_garments"]
 
 #: Variant sets of a look, strongest first: ``full`` must beat ``top`` and ``bottom``.
 LOOK_SLOTS = ("full", "outer", "top", "bottom")
@@ -334,3 +334,53 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
     atomic_write_text(out_path, layer.ExportToString())
     log.info("wrote look %s with %d garments to %s", name, len(figures), out_path)
     return out_path
+
+
+def _garment_layer(prim) -> int | None:
+    """The layer order of the garment ``prim`` belongs to, or None when it is not part of a garment."""
+    while prim and not prim.IsPseudoRoot():
+        attr = prim.GetAttribute("fiton:garment:layerOrder")
+        if attr and attr.HasAuthoredValue():
+            return int(attr.Get())
+        prim = prim.GetParent()
+    return None
+
+
+def _triangles(mesh) -> np.ndarray:
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(), dtype=np.int64)
+    flat = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(), dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    fans = [np.stack([flat[starts[counts > k]], flat[starts[counts > k] + k - 1], flat[starts[counts > k] + k]], 1)
+            for k in range(2, int(counts.max(initial=3)))]
+    return np.concatenate(fans) if fans else np.zeros((0, 3), dtype=np.int64)
+
+
+def push_out_posed_garments(stage: Usd.Stage, points: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Posed garment points pushed out of the posed body and of the layers under them (inner layers first).
+
+    ``points`` is what ``usd.skel.skinned_points`` returns (prim path → world points);
+    garment meshes (under a prim with ``fiton:garment:layerOrder``) are replaced by
+    their corrected points, everything else is returned as it was. The body is the
+    largest visible mesh under ``Body``. Without garments or body: unchanged.
+    """
+    from ..garments.skinning import push_out_layers
+
+    body, garments = None, []
+    for path, pts in points.items():
+        prim = stage.GetPrimAtPath(path)
+        if UsdGeom.Imageable(prim).ComputeVisibility() == UsdGeom.Tokens.invisible:
+            continue
+        layer = _garment_layer(prim)
+        if layer is not None:
+            garments.append((layer, path))
+        elif "/Body/" in path and (body is None or len(pts) > len(points[body])):
+            body = path
+    if body is None or not garments:
+        return points
+    garments.sort()
+    layers = [(points[path], _triangles(UsdGeom.Mesh(stage.GetPrimAtPath(path)))) for _, path in garments]
+    pushed = push_out_layers(layers, points[body], _triangles(UsdGeom.Mesh(stage.GetPrimAtPath(body))))
+    out = dict(points)
+    for (_, path), pts in zip(garments, pushed, strict=True):
+        out[path] = pts
+    return out
