@@ -70,9 +70,9 @@ def run(args: argparse.Namespace) -> int:
         fit = fit_garment(garment, body, method=args.method, under=list(fitted))
         seconds = time.perf_counter() - t0
         fitted.append(fit)
+        inside = fit.figures.get("inside_share", float("nan"))
         print(f"{gid:16s} slot {garment.info.slot:6s} layer {garment.info.layer}  {args.method:10s} "
-              f"{len(fit.points):6d} points  fit {fit.figures['fit_seconds']:.2f} s, all {seconds:.2f} s  "
-              f"{100 * fit.figures['inside_share']:.2f} % inside")
+              f"{len(fit.points):6d} points  under {len(fitted) - 1}  {seconds:.2f} s  {100 * inside:.2f} % inside")
     out = Path(args.out) if args.out else Path("looks") / f"{avatar.stem}.usda"
     path = write_look(avatar, fitted, out, name=args.name, assets={g: p for g, (_, p) in loaded.items()})
     print(f"wrote {path} ({len(fitted)} garments; switch them with --variant SLOT=ID or in usdview)")
