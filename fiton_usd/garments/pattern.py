@@ -43,8 +43,8 @@ Conventions:
   cone: trouser legs); then it is turned by ``rotation_deg`` (x, y, z Euler angles, applied
   in that order) and moved by ``offset_cm``, both in the frame of the named ``anchor``
   (see :data:`fiton_usd.garments.placement.ANCHORS`).
-* ``attachments``: name (``collar``, ``waist``) → edges held near where they were placed
-  while the garment settles.
+* ``attachments``: name (``collar``, ``waist``) → edges held near where sewing left them
+  while the garment settles (a ``waist`` holds throughout: see ``build.HELD_ATTACHMENTS``).
 
 Validation raises :class:`~fiton_usd.errors.InputError` naming the file, the JSON path of
 the field (``panels[2].edges[1].curve``) and the fix.
