@@ -98,6 +98,8 @@ class SimSettings:
         seam_compliance: m/N of a fully ramped seam.
         seam_max_speed: m/s, the fastest a seam closes.
         relaxation: over-relaxation ``ω`` of the Jacobi self-collision pass (0 to 2).
+        track_energy: record the total energy after every step (``SimResult.energy``;
+            costs a tenth of a short relax, so relaxes skip it).
     """
 
     dt: float = 1.0 / 60.0
@@ -118,6 +120,7 @@ class SimSettings:
     seam_compliance: float = 1e-6
     seam_max_speed: float = 0.5
     relaxation: float = 1.5
+    track_energy: bool = True
 
     def __post_init__(self):
         for name in ("dt", "substeps", "iterations", "max_steps", "stop_steps"):
@@ -152,7 +155,8 @@ class SimResult:
         seconds: wall-clock seconds.
         converged: the stop rule was met (the cloth came to rest) before ``max_steps``.
         max_speed: ``(steps,)`` m/s, the fastest free vertex after each step.
-        energy: ``(steps,)`` J, kinetic + gravitational + elastic (stretch, area, bending) after each step.
+        energy: ``(steps,)`` J, kinetic + gravitational + elastic (stretch, area, bending) after each step
+            (empty unless ``SimSettings.track_energy``).
         penetrations: vertices deeper than the collision margin inside the body at the end (0 without a body).
     """
 
@@ -813,7 +817,8 @@ def simulate(cloth: ClothMesh, fabric: Fabric, body: BodyCollider | None = None,
                                  f"try more substeps than {settings.substeps} or a smaller dt than {settings.dt}")
         speed = float(np.sqrt(np.einsum("ij,ij->i", state.v, state.v)).max()) if len(state.v) else 0.0
         speeds.append(speed)
-        energies.append(_energy(state, system, gravity))
+        if settings.track_energy:
+            energies.append(_energy(state, system, gravity))
         if callback is not None:
             callback(index, state)
         quiet = quiet + 1 if (speed < settings.stop_speed and state.t >= settle) else 0
@@ -833,6 +838,7 @@ def simulate(cloth: ClothMesh, fabric: Fabric, body: BodyCollider | None = None,
 
 #: Settings of :func:`relax`: no ramps, strong damping, fewer substeps (the cloth starts near its rest).
 RELAX_SETTINGS = SimSettings(substeps=4, damping=20.0, attachment_release_time=0.0, seam_ramp_time=0.0,
+                             track_energy=False,
                              gravity_ramp_time=0.0, stop_steps=3)
 
 
