@@ -48,6 +48,10 @@ COLLISION_CLEARANCE = 0.002
 INSIDE_DEPTH = 1e-3
 #: Steps of the XPBD relax after the surface transfer.
 SURFACE_RELAX_STEPS = 20
+#: 1/s: damping of that relax. A transfer starts out of balance and 20 steps end it mid-motion:
+#: heavier damping keeps it near the transfer, lighter lets it fall into place; on the catalogue
+#: neither wins for every body (20 to 400 tried), so it is the simulator's relax value.
+SURFACE_RELAX_DAMPING = 20.0
 #: Share of the extra height a transferred top is lifted by before the relax. A body
 #: taller than the template stretches the transfer; the drape, cut to the pattern's size,
 #: hangs higher from the shoulders, and friction keeps a relaxed transfer from climbing
@@ -183,6 +187,15 @@ def template_binding(garment: Garment):
     return _template_data(garment.info.id, points.tobytes(), triangles.tobytes())
 
 
+def surface_relax_settings():
+    """The relax after a surface transfer: the simulator's relax with :data:`SURFACE_RELAX_DAMPING`."""
+    from dataclasses import replace
+
+    from .sim import RELAX_SETTINGS
+
+    return replace(RELAX_SETTINGS, damping=SURFACE_RELAX_DAMPING)
+
+
 def _anchor_shift(garment: Garment, held: np.ndarray, body: BodySurface) -> float:
     """Vertical move (m) that puts a held waistband where the pattern's placement puts it on ``body``.
 
@@ -280,7 +293,7 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
         points, held = support_garment(garment, points, body, collider)
         if relax_steps > 0:
             points = relax(points, garment.mesh, garment.fabric, collider, steps=relax_steps, pins=held,
-                           system=_relax_system(garment, held)).points
+                           settings=surface_relax_settings(), system=_relax_system(garment, held)).points
     else:
         from .build import drape_pattern
         from .pattern import load_pattern
