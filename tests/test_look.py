@@ -242,7 +242,7 @@ def test_fiton_dress_fits_inner_layers_first_and_writes_the_look(dressed, tmp_pa
     assert main(argv) == 0
     text = capsys.readouterr().out
     lines = [line.split()[0] for line in text.splitlines()]
-    assert lines[:3] == ["tshirt", "trousers", "jacket"] and "under 2" in text  # jacket over both
+    assert lines[:3] == ["trousers", "tshirt", "jacket"] and "under 2" in text  # shirt over trousers, jacket over both
     stage = Usd.Stage.Open(str(out))
     assert look_variants(stage) == {"outer": ["none", "jacket"], "top": ["none", "tshirt"],
                                     "bottom": ["none", "trousers"]}

@@ -12,6 +12,9 @@ from ._args import subcommand
 
 log = logging.getLogger(__name__)
 
+#: Fitting order of the slots within one layer (each fitted over those before it).
+_SLOT_ORDER = ("bottom", "full", "top", "outer")
+
 HELP = "dress an avatar: fit catalogue garments (inner layers first) and write a look stage"
 #: Fitting methods (``fiton_usd.garments.fit.METHODS``), listed here so --help works without importing them.
 METHODS = ("surface", "regression", "drape")
@@ -64,7 +67,9 @@ def run(args: argparse.Namespace) -> int:
 
     fitted = []
     # inner layers first: each garment is fitted over those below it
-    for gid in sorted(ids, key=lambda g: (loaded[g][0].info.layer, ids.index(g))):
+    # inner layers first; within a layer bottoms before tops, so a shirt hangs over the trousers
+    for gid in sorted(ids, key=lambda g: (loaded[g][0].info.layer, _SLOT_ORDER.index(loaded[g][0].info.slot),
+                                          ids.index(g))):
         garment = loaded[gid][0]
         t0 = time.perf_counter()
         fit = fit_garment(garment, body, method=args.method, under=list(fitted))
