@@ -182,12 +182,7 @@ def body_avatar(
         source: what the avatar was made from, for the build record.
     """
     _check_name(name)
-    beta = np.zeros(model.num_shape)
-    if shape is not None:
-        shape = np.asarray(shape, dtype=np.float64).ravel()
-        if len(shape) > model.num_shape:
-            raise InputError(f"shape has {len(shape)} coefficients; {model.name} has {model.num_shape}")
-        beta[: len(shape)] = shape
+    beta = model.full_shape(shape)
     if phenotype:
         beta = beta + model.phenotype_to_shape(phenotype)
     rest = model.forward(shape=beta, dtype=np.float64)

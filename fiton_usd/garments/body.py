@@ -34,12 +34,7 @@ def body_of_shape(shape: np.ndarray | None = None, *, model: str = TEMPLATE_MODE
         InputError: more coefficients than the model has.
     """
     m = _model(model)
-    beta = np.zeros(m.num_shape)
-    if shape is not None:
-        shape = np.asarray(shape, dtype=np.float64).ravel()
-        if len(shape) > m.num_shape:
-            raise InputError(f"shape has {len(shape)} coefficients; {model} has {m.num_shape}")
-        beta[: len(shape)] = shape
+    beta = m.full_shape(shape)
     out = m.forward(shape=beta, dtype=np.float64)
     idx, w = m.skin_influences()
     return BodySurface(points=out.vertices, triangles=np.asarray(m.faces, dtype=np.int64),

@@ -16,7 +16,7 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import ModelError, ShapeError
+from ..errors import InputError, ModelError, ShapeError
 from . import _core
 from ._topology import quads_to_triangles
 
@@ -334,6 +334,20 @@ class ParametricModel:
         if dtype not in self._skin_dense:
             self._skin_dense[dtype] = self._skin[dtype].toarray()
         return self._skin_dense[dtype]
+
+    def full_shape(self, shape=None) -> np.ndarray:
+        """``(num_shape,) float64`` shape coefficients: ``shape (k,)`` with the missing trailing ones zero.
+
+        Raises:
+            InputError: more coefficients than the model has (the message quotes both counts).
+        """
+        beta = np.zeros(self.num_shape)
+        if shape is not None:
+            shape = np.asarray(shape, dtype=np.float64).ravel()
+            if len(shape) > self.num_shape:
+                raise InputError(f"shape has {len(shape)} coefficients; {self.name} has {self.num_shape}")
+            beta[: len(shape)] = shape
+        return beta
 
     def _vector(self, label: str, value, size: int, *, exact: bool = False) -> np.ndarray | None:
         if value is None:
