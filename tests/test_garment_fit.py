@@ -19,6 +19,8 @@ from fiton_usd.garments.fit import (
     fit_garment,
     fit_scale_translation,
     regression_transform,
+    train_correction,
+    transfer_to_body,
 )
 from fiton_usd.garments.pattern import load_pattern
 from fiton_usd.usd.garment import catalog_dir
@@ -113,3 +115,43 @@ def test_an_avatar_skin_in_another_vertex_order_gets_the_same_fit(shorts):
     a = fit_garment(shorts, body, method="surface")
     b = fit_garment(shorts, shuffled, method="surface")
     np.testing.assert_allclose(b.points, a.points, atol=1e-4)
+
+
+def test_a_correction_learned_from_drapes_off_the_transfer_by_a_linear_field_is_recovered(shorts):
+    rng = np.random.default_rng(11)
+    g = len(shorts.mesh.points)
+    mean, slope = 0.004 * rng.standard_normal((g, 3)), 0.002 * rng.standard_normal((2, g, 3))
+    shapes = np.clip(rng.standard_normal((5, 2)), -1.5, 1.5)
+    drapes = [transfer_to_body(shorts, body_of_shape(s))[0] + mean + np.tensordot(s, slope, axes=1) for s in shapes]
+    correction = train_correction(shorts, shapes, drapes, ridge=1e-12)
+    np.testing.assert_allclose(correction.coef[0], mean, atol=1e-6)
+    np.testing.assert_allclose(correction.coef[1:], slope, atol=1e-6)
+    assert correction.train_error_mm < 1e-3 and correction.bodies == 5
+    # the surface fit adds it to its transfer (held waistband vertices are then kept out of the body)
+    shape = np.array([0.7, -0.4])
+    corrected = fit_garment(replace(shorts, correction=correction), body_of_shape(shape), relax_steps=0)
+    expected = transfer_to_body(shorts, body_of_shape(shape))[0] + mean + np.tensordot(shape, slope, axes=1)
+    free = np.setdiff1d(np.arange(g), np.unique(shorts.mesh.attachments["waist"]))
+    np.testing.assert_allclose(corrected.points[free], expected[free], atol=1e-5)
+    # beyond the trained range the model is held at its edge, not extrapolated
+    np.testing.assert_allclose(correction.offset(np.array([9.0, 0.0])), correction.offset(np.array([2.0, 0.0])))
+
+
+def test_a_correction_needs_more_drapes_than_coefficients(shorts):
+    from fiton_usd.errors import ShapeError
+
+    with pytest.raises(ShapeError, match="N >= K"):
+        train_correction(shorts, np.zeros((3, 2)), [shorts.mesh.points] * 3)
+    with pytest.raises(ShapeError, match="must have shape"):
+        train_correction(shorts, np.zeros((4, 2)), [shorts.mesh.points[:-1]] * 4)
+
+
+def test_wearers_of_one_size_spread_in_stature_like_adults():
+    from fiton_usd.garments.body import SHAPE_LIMIT, sample_wearer_shapes
+
+    shapes = sample_wearer_shapes(np.random.default_rng(0), 40)
+    assert shapes.shape == (40, 10) and np.abs(shapes).max() <= SHAPE_LIMIT
+    heights = [np.ptp(body_of_shape(s).points[:, 1]) for s in shapes[:12]]
+    assert 0.04 < np.std(heights) < 0.16  # metres: adults' stature spreads about 10 cm
+    assert 0.6 < np.std(shapes[:, 1:]) < 1.4  # the other coefficients: the whole shape space
+    np.testing.assert_array_equal(sample_wearer_shapes(np.random.default_rng(0), 40), shapes)

@@ -58,6 +58,28 @@ def test_garment_asset_round_trips_through_write_and_read(tmp_path):
     np.testing.assert_array_equal(back.mesh.attachments["hem"], np.arange(16))
     assert back.regression["shapes"] == 10 and back.regression["scale"].dtype == np.float32
     np.testing.assert_array_equal(back.regression["scale"], regression["scale"])
+    assert back.correction is None  # untrained
+
+
+def test_the_surface_correction_round_trips_to_a_hundredth_of_a_millimetre(tmp_path):
+    from pxr import Vt
+
+    from fiton_usd.garments import DrapeCorrection
+
+    garment = tube_garment()
+    coef = np.random.default_rng(2).normal(0, 0.01, (4, len(garment.mesh.points), 3)).astype(np.float32)
+    garment.correction = DrapeCorrection(coef=coef, shape_limit=1.5, bodies=24, train_error_mm=3.25)
+    path = write_garment(garment, tmp_path / "tshirt")
+    back = read_garment(path).correction
+    assert (back.shape_dims, back.shape_limit, back.bodies, back.train_error_mm) == (3, 1.5, 24, 3.25)
+    np.testing.assert_allclose(back.coef, coef, atol=0.6e-5)
+    # a correction that does not match the Cloth points is refused, naming the attribute and the fix
+    stage = Usd.Stage.Open(str(path))
+    attr = stage.GetDefaultPrim().GetAttribute("fiton:garment:correction")
+    attr.Set(Vt.Vec3fArray.FromNumpy(coef.reshape(-1, 3)[:-1]))
+    stage.GetRootLayer().Save()
+    with pytest.raises(InputError, match="fiton:garment:correction has .* retrain it"):
+        read_garment(path)
 
 
 def test_garment_stage_is_a_component_with_its_metadata_and_material(tmp_path):

@@ -1,8 +1,13 @@
 """Evaluation of garment fitting: ``surface`` and ``regression`` against ``drape`` on held-out bodies.
 
-For every catalogue garment and N held-out shapes (not the regression's training
-seed), the pattern is draped on the body (the reference), then fitted by the
-faster methods. Reported per method: per-vertex error against the drape (mm,
+For every catalogue garment and N held-out shapes (not the training seed), the
+pattern is draped on the body (the reference), then fitted by the faster
+methods. The shapes are those of one size's wearers (``--population wearers``,
+``body.sample_wearer_shapes``: stature spread like adults', about 10 cm) or of
+the whole shape space (``shape-space``: every coefficient N(0, 1), which for
+open-body's stature means 1.1–2.4 m bodies in one garment size).
+
+Reported per method: per-vertex error against the drape (mm,
 median and 95th percentile), the share of garment vertices more than 1 mm inside
 the body at rest, the same share during the test motion (the ``arms_raise``
 clip, garment skinned by its transferred weights; before and after the push-out
@@ -13,6 +18,7 @@ when a target of issue 6 is missed (surface: median ≤ 10 mm, ≤ 0.5 % inside 
 rest, ≤ 2 % during the motion, ≤ 1 s; drape ≤ 60 s; regression ≤ 50 ms).
 
 Usage: python tools/eval_garments.py [--garments tshirt,skirt] [--shapes 5] [--seed 2027] [--frames 6]
+       [--population wearers|shape-space]
 """
 
 from __future__ import annotations
@@ -29,12 +35,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from fiton_usd.assemble.clips import standard_clips  # noqa: E402
-from fiton_usd.garments.body import body_of_shape  # noqa: E402
+from fiton_usd.garments.body import SHAPE_LIMIT, body_of_shape, sample_wearer_shapes  # noqa: E402
 from fiton_usd.garments.collision import BodyCollider  # noqa: E402
 from fiton_usd.garments.fit import INSIDE_DEPTH, fit_garment, inside_fraction  # noqa: E402
 from fiton_usd.garments.skinning import linear_blend_skin, pose_body, push_out_layers  # noqa: E402
 from fiton_usd.usd.garment import read_garment  # noqa: E402
 
+POPULATIONS = ("wearers", "shape-space")
 TARGETS = {"surface_median_mm": 10.0, "surface_inside_rest_pct": 0.5, "surface_inside_motion_pct": 2.0,
            "surface_seconds": 1.0, "drape_seconds": 60.0, "regression_seconds": 0.05}
 
@@ -62,16 +69,24 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--garments", help="comma-separated ids (default: every catalogue garment)")
     parser.add_argument("--shapes", type=int, default=5, help="held-out shapes per garment (>= 5 for the record)")
-    parser.add_argument("--seed", type=int, default=2027, help="not the regression's training seed")
+    parser.add_argument("--seed", type=int, default=2027, help="not the training seed")
+    parser.add_argument("--population", choices=POPULATIONS, default="wearers",
+                        help="the bodies sampled (see the module docstring)")
     parser.add_argument("--frames", type=int, default=6, help="frames of the test motion checked")
     parser.add_argument("--catalog", type=Path, default=ROOT / "catalog")
-    parser.add_argument("--out", type=Path, default=ROOT / "renders" / "eval" / "garments.md")
+    parser.add_argument("--out", type=Path, help="default: renders/eval/garments.md (garments-shape-space.md)")
     args = parser.parse_args(argv)
+    if args.out is None:
+        suffix = "" if args.population == "wearers" else f"-{args.population}"
+        args.out = ROOT / "renders" / "eval" / f"garments{suffix}.md"
 
     assets = sorted(args.catalog.glob("*/*.usda"))
     ids = args.garments.split(",") if args.garments else [a.stem for a in assets if a.stem == a.parent.name]
     rng = np.random.default_rng(args.seed)
-    shapes = np.clip(rng.standard_normal((args.shapes, 10)), -2.0, 2.0)
+    if args.population == "wearers":
+        shapes = sample_wearer_shapes(rng, args.shapes)
+    else:
+        shapes = np.clip(rng.standard_normal((args.shapes, 10)), -SHAPE_LIMIT, SHAPE_LIMIT)
     rows, summary = [], {}
     for gid in ids:
         path = args.catalog / gid / f"{gid}.usda"
@@ -105,7 +120,8 @@ def main(argv: list[str] | None = None) -> int:
         summary[f"{gid}/drape_seconds"] = float(np.median(drape_s))
         rows.append((gid, "drape", len(garment.mesh.points), 0.0, 0.0, float("nan"), float("nan"), float("nan"),
                      float(np.median(drape_s))))
-    lines = [f"Garment fitting against `drape`, {args.shapes} held-out shapes per garment (medians over shapes; "
+    lines = [f"Garment fitting against `drape`, {args.shapes} held-out shapes per garment ({args.population}, "
+             f"seed {args.seed}; medians over shapes; "
              f"inside: share of vertices > {INSIDE_DEPTH * 1000:.0f} mm inside the body)", "",
              "| garment | method | vertices | error median mm | error p95 mm | inside rest % | inside motion % "
              "| after push-out % | seconds |", "|---|---|---|---|---|---|---|---|---|"]

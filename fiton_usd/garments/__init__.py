@@ -7,7 +7,17 @@ The stages and the data between them (``_types``)::
     Garment ─ fit.fit_garment (surface | regression | drape; skinning.transfer_weights) ─▶ FittedGarment
 """
 
-from ._types import CATEGORIES, SLOTS, BodySurface, ClothMesh, Fabric, FittedGarment, Garment, GarmentInfo
+from ._types import (
+    CATEGORIES,
+    SLOTS,
+    BodySurface,
+    ClothMesh,
+    DrapeCorrection,
+    Fabric,
+    FittedGarment,
+    Garment,
+    GarmentInfo,
+)
 from .body import body_of_shape, template_body
 from .build import build_garment, drape_pattern
 from .collision import BodyCollider
@@ -21,7 +31,8 @@ from .skinning import transfer_weights
 
 __all__ = [
     "CATEGORIES", "SLOTS", "METHODS", "ANCHORS",
-    "BodySurface", "ClothMesh", "Fabric", "FittedGarment", "Garment", "GarmentInfo", "Pattern", "SimSettings",
+    "BodySurface", "ClothMesh", "DrapeCorrection",
+    "Fabric", "FittedGarment", "Garment", "GarmentInfo", "Pattern", "SimSettings",
     "BodyCollider",
     "load_pattern", "parse_pattern", "mesh_pattern", "weld", "place", "simulate", "relax",
     "build_garment", "drape_pattern", "fit_garment", "transfer_weights", "import_garment",

@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["CATEGORIES", "SLOTS", "Fabric", "GarmentInfo", "ClothMesh", "Garment", "FittedGarment", "BodySurface"]
+__all__ = ["CATEGORIES", "SLOTS", "Fabric", "GarmentInfo", "ClothMesh", "DrapeCorrection", "Garment",
+           "FittedGarment", "BodySurface"]
 
 #: DeepFashion2's 13 clothing categories.
 CATEGORIES = (
@@ -102,6 +103,40 @@ class ClothMesh:
 
 
 @dataclass
+class DrapeCorrection:
+    """What a ``surface`` fit adds to its transfer: the drape's shape dependence, learned from drapes.
+
+    For shape coefficients ``β (K,)`` (clipped to ``±shape_limit``, the range trained on) the
+    correction of the garment's vertices is ``coef[0] + Σₖ βₖ coef[k + 1]`` (a per-vertex
+    linear model, the low-frequency part of TailorNet's shape dependence). It is what the
+    transfer (``fit.transfer_to_body``) misses: cut fabric hangs from where it is held
+    and keeps its length, a bound vertex follows the skin.
+
+    Attributes:
+        coef: ``(K + 1, G, 3) float32`` metres.
+        shape_limit: β are clipped to ``±shape_limit`` before the model is applied.
+        bodies: drapes it was trained on.
+        train_error_mm: median per-vertex error of the corrected transfer on those drapes.
+    """
+
+    coef: np.ndarray
+    shape_limit: float = 2.0
+    bodies: int = 0
+    train_error_mm: float = float("nan")
+
+    @property
+    def shape_dims(self) -> int:
+        return int(self.coef.shape[0]) - 1
+
+    def offset(self, shape: np.ndarray) -> np.ndarray:
+        """``(G, 3) float64`` metres: the correction for body ``shape (k,)`` (missing coefficients are zero)."""
+        beta = np.zeros(self.shape_dims)
+        shape = np.asarray(shape, dtype=np.float64).ravel()[: self.shape_dims]
+        beta[: len(shape)] = np.clip(shape, -self.shape_limit, self.shape_limit)
+        return np.tensordot(np.concatenate([[1.0], beta]), self.coef.astype(np.float64), axes=1)
+
+
+@dataclass
 class Garment:
     """A catalogue garment: a welded cloth mesh draped on the template body, and what made it.
 
@@ -113,6 +148,8 @@ class Garment:
         template: body the drape was made on (``open-body``: shape zero, rest pose).
         pattern: path of the pattern file, or ``None`` for an imported mesh.
         regression: ``regression`` fitting data (see ``fit``), or ``None`` before training.
+        correction: the ``surface`` fit's learned :class:`DrapeCorrection`, or ``None`` (untrained
+            or imported: the transfer and relax alone).
         resolution_cm: the mesh edge length the pattern was meshed at (the ``drape`` fit
             meshes it again at the same one, so the vertices correspond).
     """
@@ -124,6 +161,7 @@ class Garment:
     pattern: str | None = None
     regression: dict | None = None
     resolution_cm: float | None = None
+    correction: DrapeCorrection | None = None
 
     @property
     def uv(self) -> np.ndarray:

@@ -13,10 +13,17 @@ from ._types import BodySurface
 
 log = logging.getLogger(__name__)
 
-__all__ = ["TEMPLATE_MODEL", "template_body", "body_of_shape", "model_body"]
+__all__ = ["TEMPLATE_MODEL", "STATURE_SIGMA", "SHAPE_LIMIT", "template_body", "body_of_shape", "model_body",
+           "sample_wearer_shapes"]
 
 #: The body every catalogue garment is draped on: open-body, shape zero, rest (A) pose.
 TEMPLATE_MODEL = "open-body"
+#: Spread of open-body's first shape coefficient (stature) among the wearers of one garment size.
+#: open-body's β₀ is learned from MakeHuman's uniform height macro, 1.41–2.05 m at ±1σ (32 cm per σ);
+#: adults' stature spreads about 10 cm (one SD, women and men together), so 0.3σ.
+STATURE_SIGMA = 0.3
+#: Sampled shape coefficients are clipped to ±this many σ.
+SHAPE_LIMIT = 2.0
 
 
 @functools.lru_cache(maxsize=4)
@@ -65,3 +72,15 @@ def model_body(body: BodySurface) -> BodySurface | None:
     if body.model != TEMPLATE_MODEL:
         return None
     return body_of_shape(body.shape)
+
+
+def sample_wearer_shapes(rng: np.random.Generator, count: int, dims: int = 10) -> np.ndarray:
+    """``(count, dims)`` open-body shape coefficients of bodies that wear one garment size.
+
+    Standard normal on every coefficient but stature (β₀), which spreads by
+    :data:`STATURE_SIGMA`; all clipped to ±:data:`SHAPE_LIMIT`. The bodies garment
+    fits are trained (``tools/train_garments.py``) and measured (``tools/eval_garments.py``) on.
+    """
+    shapes = rng.standard_normal((count, dims))
+    shapes[:, 0] *= STATURE_SIGMA
+    return np.clip(shapes, -SHAPE_LIMIT, SHAPE_LIMIT)

@@ -6,13 +6,16 @@ The three methods, fastest first:
     The paper's baseline: the template drape scaled per axis about its centre
     and translated, scale and translation ``(6,)`` regressed linearly from the
     body's shape coefficients. Trained per garment by
-    ``tools/train_garment_regression.py`` on drapes over sampled bodies and stored
+    ``tools/train_garments.py`` on drapes over sampled bodies and stored
     with the garment (``Garment.regression``). No collision handling.
 ``surface`` (default)
     Each garment vertex is bound to the template body surface (closest triangle,
     barycentric coordinates, offset in the triangle's frame), carried to the new
-    body (same topology: open-body's shape space), then settled by a short XPBD
-    relax with the garment's own rest lengths and body collisions.
+    body (same topology: open-body's shape space) and hung where the garment is
+    held (:func:`transfer_to_body`); a catalogue garment then adds its learned
+    :class:`~fiton_usd.garments._types.DrapeCorrection` (a per-vertex linear model
+    in β of what the transfer misses, trained on drapes by ``tools/train_garments.py``);
+    last, a short XPBD relax with the garment's own rest lengths and body collisions.
 ``drape``
     The full simulation of the garment's pattern on the new body: the reference
     the other two are measured against (``tools/eval_garments.py``).
@@ -33,13 +36,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ._types import BodySurface, FittedGarment, Garment
+from ._types import BodySurface, DrapeCorrection, FittedGarment, Garment
 from .body import TEMPLATE_MODEL, model_body, template_body
 
 log = logging.getLogger(__name__)
 
-__all__ = ["METHODS", "SurfaceBinding", "fit_garment", "bind_to_surface", "carry_binding",
-           "regression_transform", "fit_scale_translation", "inside_fraction", "template_binding", "support_garment"]
+__all__ = ["METHODS", "SurfaceBinding", "fit_garment", "bind_to_surface", "carry_binding", "transfer_to_body",
+           "train_correction", "regression_transform", "fit_scale_translation", "inside_fraction", "template_binding",
+           "support_garment"]
 
 METHODS = ("surface", "regression", "drape")
 #: m beyond the fabric's thickness a moved garment is pushed out of the body (the simulator's margin).
@@ -247,6 +251,70 @@ def support_garment(garment: Garment, points: np.ndarray, body: BodySurface, col
     return points, held
 
 
+def transfer_to_body(garment: Garment, body: BodySurface, collider=None):
+    """The template drape carried onto ``body`` and hung where it is held: ``(points (G, 3), pinned ids or None)``.
+
+    The ``surface`` fit before its learned correction and relax: :func:`carry_binding`
+    of the template binding, then :func:`support_garment`.
+
+    Raises:
+        InputError: ``body`` is not in open-body's shape space.
+    """
+    shaped = model_body(body)
+    if shaped is None:
+        raise InputError(f"garment {garment.info.id!r}: the surface transfer needs an {TEMPLATE_MODEL} avatar "
+                         f"(this one is {body.model!r}); use --method drape")
+    if collider is None:
+        collider = _collider(body, ())
+    binding, _, _ = template_binding(garment)
+    points = carry_binding(binding, shaped.points, shaped.triangles)
+    return support_garment(garment, points, body, collider)
+
+
+def train_correction(garment: Garment, shapes: np.ndarray, drapes, *, ridge: float = 1e-2,
+                     shape_limit: float = 2.0) -> DrapeCorrection:
+    """Learn the ``surface`` fit's correction from drapes of ``garment``'s pattern on sampled bodies.
+
+    Args:
+        garment: the catalogue garment (its template drape and binding).
+        shapes: ``(N, K)`` shape coefficients of the bodies draped on.
+        drapes: ``N`` arrays ``(G, 3)`` metres, the drapes (``build.drape_pattern``), in the
+            garment's vertex order.
+        ridge: penalty on the β coefficients (not the mean), in m² per unit β²; it keeps a
+            small training set from fitting the drapes' wrinkle noise.
+        shape_limit: the β range sampled (the model is not extrapolated beyond it).
+
+    Returns:
+        A :class:`DrapeCorrection` (ridge regression of ``drape − transfer_to_body`` on ``[1, β]``).
+
+    Raises:
+        ShapeError: a drape of another vertex count, or fewer drapes than shape coefficients + 2.
+    """
+    from ..errors import ShapeError
+    from .body import body_of_shape
+
+    shapes = np.asarray(shapes, dtype=np.float64)
+    if shapes.ndim != 2 or len(shapes) != len(drapes) or len(shapes) < shapes.shape[1] + 2:
+        raise ShapeError(f"need (N, K) shapes with N drapes and N >= K + 2, got shapes {shapes.shape} and "
+                         f"{len(drapes)} drapes")
+    g = len(garment.mesh.points)
+    residuals = []
+    for shape, drape in zip(shapes, drapes, strict=True):
+        drape = np.asarray(drape, dtype=np.float64)
+        if drape.shape != (g, 3):
+            raise ShapeError(f"a drape of garment {garment.info.id!r} must have shape ({g}, 3), got {drape.shape}")
+        moved, _ = transfer_to_body(garment, body_of_shape(shape))
+        residuals.append((drape - moved).ravel())
+    x = np.hstack([np.ones((len(shapes), 1)), np.clip(shapes, -shape_limit, shape_limit)])
+    penalty = ridge * np.eye(x.shape[1])
+    penalty[0, 0] = 0.0
+    r = np.stack(residuals)
+    coef = np.linalg.solve(x.T @ x + penalty, x.T @ r)  # (K + 1, 3G)
+    left = np.linalg.norm((r - x @ coef).reshape(len(shapes), g, 3), axis=2)
+    return DrapeCorrection(coef=coef.reshape(-1, g, 3).astype(np.float32), shape_limit=float(shape_limit),
+                           bodies=len(shapes), train_error_mm=float(np.median(np.median(left, axis=1)) * 1000))
+
+
 def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface", under=(),
                 relax_steps: int = SURFACE_RELAX_STEPS) -> FittedGarment:
     """Fit ``garment`` to ``body`` (rest pose) and skin it to the body's skeleton.
@@ -268,18 +336,18 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
             ``surface``/``regression`` on a body outside open-body's shape space;
             ``drape`` on an imported garment (no pattern).
     """
+    from .collision import push_out
     from .sim import relax
     from .skinning import transfer_weights
 
     if method not in METHODS:
         raise InputError(f"fitting method {method!r}: choose one of {', '.join(METHODS)}")
-    shaped = model_body(body)
-    if method in ("surface", "regression") and shaped is None:
+    if method in ("surface", "regression") and body.model != TEMPLATE_MODEL:
         raise InputError(f"garment {garment.info.id!r}: the {method} fit needs an {TEMPLATE_MODEL} avatar "
                          f"(this one is {body.model!r}); use --method drape")
     if method == "regression" and not garment.regression:
         raise InputError(f"garment {garment.info.id!r} has no trained regression; run "
-                         "tools/train_garment_regression.py or use --method surface")
+                         "tools/train_garments.py or use --method surface")
     if method == "drape" and garment.pattern is None:
         raise InputError(f"garment {garment.info.id!r} was imported, not cut from a pattern: it cannot be "
                          "draped; use --method surface")
@@ -292,10 +360,13 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
         centre = np.asarray(garment.regression["centre"], dtype=np.float64)
         points = st[:3] * (garment.mesh.points - centre) + centre + st[3:]
     elif method == "surface":
-        binding, indices, weights = template_binding(garment)
+        _, indices, weights = template_binding(garment)
         started = time.perf_counter()  # the binding is made once per garment, not per fit
-        points = carry_binding(binding, shaped.points, shaped.triangles)
-        points, held = support_garment(garment, points, body, collider)
+        points, held = transfer_to_body(garment, body, collider)
+        if garment.correction is not None:
+            points = points + garment.correction.offset(body.shape)
+            if held is not None:  # pinned through the relax: out of the body now
+                points[held] = push_out(points[held], collider, garment.fabric.thickness + COLLISION_CLEARANCE)
         if relax_steps > 0:
             points = relax(points, garment.mesh, garment.fabric, collider, steps=relax_steps, pins=held,
                            settings=surface_relax_settings(), system=_relax_system(garment, held)).points

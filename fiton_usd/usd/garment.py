@@ -3,7 +3,8 @@
 An asset ``OUT/<id>.usda`` composes to::
 
     /<id>               Xform, kind component, FitOnGarmentAPI (id, name, category, slot,
-                        layerOrder, size, sourcePattern, template, fabric JSON, regression JSON)
+                        layerOrder, size, sourcePattern, template, fabric JSON, regression JSON,
+                        the surface fit's learned correction and its JSON record)
       Cloth             Mesh: the drape on the template body in its rest pose, triangles,
                         face-varying primvars:st (pattern metres, 1 UV unit = 1 m), vertex
                         normals, doubleSided; GeomSubsets of family "panel" (one per pattern panel)
@@ -32,7 +33,7 @@ from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, Vt
 
 from .._atomic import atomic_path, atomic_write_text
 from ..errors import InputError
-from ..garments._types import CATEGORIES, SLOTS, ClothMesh, Fabric, Garment, GarmentInfo
+from ..garments._types import CATEGORIES, SLOTS, ClothMesh, DrapeCorrection, Fabric, Garment, GarmentInfo
 from ._schemas import GARMENT_API
 from .avatar import vertex_normals, vt_dictionary
 
@@ -46,6 +47,8 @@ CATALOG_ENV = "FITON_CATALOG"
 #: UsdPreviewSurface roughness of cloth: matte woven/knit fabric.
 _FABRIC_ROUGHNESS = 0.8
 _PANEL_FAMILY = "panel"
+#: m: the correction is stored rounded to a hundredth of a millimetre (shorter text, no loss that matters).
+_CORRECTION_QUANTUM = 1e-5
 
 
 # ------------------------------------------------------------------ JSON of numpy-holding records
@@ -222,6 +225,8 @@ def write_garment(garment: Garment, out_dir: str | Path) -> Path:
     }
     for key, value in values.items():
         prim.GetAttribute(f"fiton:garment:{key}").Set(value)
+    if garment.correction is not None:
+        _author_correction(prim, garment.correction)
     if garment.pattern:
         prim.GetAttribute("fiton:garment:sourcePattern").Set(Sdf.AssetPath(_relative(Path(garment.pattern), out_dir)))
     cloth = _author_cloth(stage, root_path.AppendChild("Cloth"), garment.mesh, garment.uv, garment.resolution_cm)
@@ -235,6 +240,30 @@ def write_garment(garment: Garment, out_dir: str | Path) -> Path:
     log.info("wrote garment %s (%d points, %d triangles) to %s", info.id, len(garment.mesh.points),
              len(garment.mesh.triangles), path)
     return path
+
+
+def _author_correction(prim: Usd.Prim, correction: DrapeCorrection) -> None:
+    coef = np.round(np.asarray(correction.coef, dtype=np.float64) / _CORRECTION_QUANTUM) * _CORRECTION_QUANTUM
+    prim.GetAttribute("fiton:garment:correction").Set(Vt.Vec3fArray.FromNumpy(coef.reshape(-1, 3).astype(np.float32)))
+    record = {"shapeDims": correction.shape_dims, "shapeLimit": correction.shape_limit, "bodies": correction.bodies,
+              "trainErrorMm": round(float(correction.train_error_mm), 3)}
+    prim.GetAttribute("fiton:garment:correctionInfo").Set(json.dumps(record, sort_keys=True))
+
+
+def _read_correction(prim: Usd.Prim, points: int, path: Path) -> DrapeCorrection | None:
+    value = prim.GetAttribute("fiton:garment:correction").Get()
+    if value is None or len(value) == 0:
+        return None
+    record = _json_attr(prim, "correctionInfo", path)
+    dims = record.get("shapeDims")
+    if not isinstance(dims, int) or len(value) != (dims + 1) * points:
+        raise InputError(f"<{prim.GetPath()}> in {str(path)!r}: fiton:garment:correction has {len(value)} vectors, "
+                         f"not (shapeDims + 1) x {points} Cloth points (shapeDims {dims!r}); retrain it with "
+                         "tools/train_garments.py")
+    coef = np.asarray(value, dtype=np.float32).reshape(dims + 1, points, 3)
+    return DrapeCorrection(coef=coef, shape_limit=float(record.get("shapeLimit", 2.0)),
+                           bodies=int(record.get("bodies", 0)),
+                           train_error_mm=float(record.get("trainErrorMm", float("nan"))))
 
 
 # ------------------------------------------------------------------------------------ reading
@@ -331,7 +360,8 @@ def read_garment(path: str | Path) -> Garment:
     template = str(prim.GetAttribute("fiton:garment:template").Get() or "open-body")
     resolution = data.get("resolutionCm")
     return Garment(info=info, fabric=fabric, mesh=mesh, template=template, pattern=pattern_path,
-                   regression=regression, resolution_cm=None if resolution is None else float(resolution))
+                   regression=regression, resolution_cm=None if resolution is None else float(resolution),
+                   correction=_read_correction(prim, len(points), path))
 
 
 # ----------------------------------------------------------------------------------- registry

@@ -1,0 +1,171 @@
+"""Train the learned garment fits on drapes over sampled bodies: the ``regression`` and the ``surface`` correction.
+
+For each garment the pattern is draped (``build.drape_pattern``) on N sampled
+bodies (``body.sample_wearer_shapes``: the wearers of one size, K shape coefficients)
+and what is learned is stored in the garment asset:
+
+``regression`` (the paper's baseline, ``fiton:garment:regression``)
+    each drape gives the least-squares per-axis scale and translation that takes
+    the template drape to it; a ridge regression from [1, β₁..β_K] to those six
+    numbers. Its drapes use a coarser mesh (``--resolution``): the six numbers
+    barely depend on it. At least 50 bodies (issue 6).
+``correction`` (the ``surface`` fit's, ``fiton:garment:correction``)
+    ``fit.train_correction``: a per-vertex ridge regression from [1, β] to what
+    the surface transfer misses (drape − transfer), on drapes at the garment's own
+    resolution (the vertices must correspond).
+
+Drapes are deterministic; ``--cache DIR`` keeps each one as a ``.npy`` named by a
+hash of the pattern file, the shape and the resolution, so a rerun (after a
+changed ridge, or an interrupted run) re-drapes only what is missing. Changing
+the simulator or a pattern changes the drapes: rebuild the asset
+(``fiton garment build``), then retrain without the old cache.
+
+Usage: python tools/train_garments.py [--fit regression,correction] [--garments tshirt,trousers]
+       [--bodies 50] [--correction-bodies 24] [--shape-dims 10] [--resolution 3.0] [--seed 7]
+       [--jobs 2] [--catalog DIR] [--cache DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from fiton_usd.garments.body import body_of_shape, sample_wearer_shapes, template_body  # noqa: E402
+from fiton_usd.garments.build import drape_pattern  # noqa: E402
+from fiton_usd.garments.fit import fit_scale_translation, train_correction  # noqa: E402
+from fiton_usd.garments.pattern import load_pattern  # noqa: E402
+
+FITS = ("regression", "correction")
+#: Ridge penalty on the shape coefficients (not the intercept): keeps 50 samples well conditioned.
+RIDGE = 1e-3
+
+
+def bbox_centre(points: np.ndarray) -> np.ndarray:
+    return 0.5 * (points.min(axis=0) + points.max(axis=0))
+
+
+def _drape(args) -> np.ndarray:
+    pattern_path, shape, resolution, cache = args
+    path = None
+    if cache is not None:
+        key = hashlib.sha1(Path(pattern_path).read_bytes() + np.asarray(shape if shape is not None else [],
+                           dtype=np.float64).tobytes() + repr(resolution).encode()).hexdigest()[:16]
+        path = Path(cache) / f"{Path(pattern_path).name.split('.')[0]}-{key}.npy"
+        if path.exists():
+            return np.load(path)
+    body = template_body() if shape is None else body_of_shape(shape)
+    mesh, _ = drape_pattern(load_pattern(pattern_path), body, resolution_cm=resolution)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".part.npy")
+        np.save(tmp, mesh.points)
+        tmp.replace(path)
+    return mesh.points
+
+
+def drape_many(pattern_path: Path, shapes, resolution: float | None, jobs: int, cache: Path | None) -> list:
+    """Drapes ``(V, 3)`` of the pattern on each body of ``shapes`` (``None``: the template), ``jobs`` in parallel.
+
+    With ``cache``, each drape is kept as a ``.npy`` (see the module docstring) and read back
+    instead of re-draped.
+    """
+    tasks = [(str(pattern_path), s, resolution, None if cache is None else str(cache)) for s in shapes]
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        return list(pool.map(_drape, tasks))
+
+
+def train_regression(pattern_path: Path, shapes: np.ndarray, resolution: float, jobs: int,
+                     cache: Path | None) -> dict:
+    """The regression record of one garment (see the module docstring)."""
+    drapes = drape_many(pattern_path, [None] + list(shapes), resolution, jobs, cache)
+    template, samples = drapes[0], drapes[1:]
+    centre = bbox_centre(template)
+    y = np.stack([fit_scale_translation(template, d, centre) for d in samples])  # (N, 6)
+    x = np.hstack([np.ones((len(shapes), 1)), shapes])
+    penalty = RIDGE * np.eye(x.shape[1])
+    penalty[0, 0] = 0.0
+    coef = np.linalg.solve(x.T @ x + penalty, x.T @ y)
+    residual = y - x @ coef
+    # the per-vertex error of the six-number fit itself, on the training drapes (mm)
+    fit_err = [np.median(np.linalg.norm(st[:3] * (template - centre) + centre + st[3:] - d, axis=1)) * 1000
+               for st, d in zip(x @ coef, samples, strict=True)]
+    return {"shape_dims": int(shapes.shape[1]), "coef": coef.tolist(), "centre": centre.tolist(),
+            "bodies": int(len(shapes)), "resolution_cm": float(resolution),
+            "residual_rms": np.sqrt((residual**2).mean(axis=0)).tolist(),
+            "train_median_vertex_error_mm": float(np.median(fit_err))}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--fit", default=",".join(FITS), help=f"comma-separated, of {', '.join(FITS)}")
+    parser.add_argument("--garments", help="comma-separated garment ids (default: every catalogue garment)")
+    parser.add_argument("--bodies", type=int, default=50, help="bodies of the regression (>= 50 for the record)")
+    parser.add_argument("--correction-bodies", type=int, default=24,
+                        help="bodies of the correction (full-resolution drapes, > shape dims + 1)")
+    parser.add_argument("--shape-dims", type=int, default=10, help="shape coefficients learned from")
+    parser.add_argument("--resolution", type=float, default=3.0, help="the regression's drape edge length, cm")
+    parser.add_argument("--ridge", type=float, default=1e-2, help="the correction's ridge penalty")
+    parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--catalog", type=Path, default=ROOT / "catalog")
+    parser.add_argument("--cache", type=Path, default=ROOT / ".cache" / "drapes",
+                        help="drape cache folder ('' for none)")
+    args = parser.parse_args(argv)
+    from fiton_usd.usd.garment import read_garment, write_garment
+
+    fits = [f for f in args.fit.split(",") if f]
+    unknown = sorted(set(fits) - set(FITS))
+    if unknown or not fits:
+        print(f"--fit {args.fit!r}: choose from {', '.join(FITS)}", file=sys.stderr)
+        return 2
+    if "correction" in fits and args.correction_bodies < args.shape_dims + 2:
+        print(f"--correction-bodies {args.correction_bodies}: need at least --shape-dims + 2 = "
+              f"{args.shape_dims + 2}", file=sys.stderr)
+        return 2
+    cache = args.cache if str(args.cache) else None
+    ids = args.garments.split(",") if args.garments else sorted(
+        p.parent.name for p in args.catalog.glob("*/*.pattern.json"))
+    if not ids:
+        print(f"no patterns under {args.catalog}", file=sys.stderr)
+        return 2
+    for gid in ids:
+        asset = args.catalog / gid / f"{gid}.usda"
+        pattern = args.catalog / gid / f"{gid}.pattern.json"
+        if not asset.exists() or not pattern.exists():
+            print(f"{gid}: needs {pattern} and {asset} (build it with `fiton garment build`)", file=sys.stderr)
+            return 2
+        started = time.perf_counter()
+        garment = read_garment(asset)
+        report: dict = {"garment": gid}
+        if "regression" in fits:
+            shapes = sample_wearer_shapes(np.random.default_rng(args.seed), args.bodies, args.shape_dims)
+            garment.regression = train_regression(pattern, shapes, args.resolution, args.jobs, cache)
+            report["regression_train_error_mm"] = round(garment.regression["train_median_vertex_error_mm"], 2)
+        if "correction" in fits:
+            # the first rows of the regression's sample: the same bodies, drapes at full resolution
+            shapes = sample_wearer_shapes(np.random.default_rng(args.seed), args.correction_bodies, args.shape_dims)
+            drapes = drape_many(pattern, list(shapes), garment.resolution_cm, args.jobs, cache)
+            if any(len(d) != len(garment.mesh.points) for d in drapes):
+                print(f"{gid}: the pattern no longer meshes to the asset's {len(garment.mesh.points)} points; "
+                      "rebuild it with `fiton garment build`", file=sys.stderr)
+                return 1
+            garment.correction = train_correction(garment, shapes, drapes, ridge=args.ridge)
+            report["correction_train_error_mm"] = round(garment.correction.train_error_mm, 2)
+        write_garment(garment, asset.parent)
+        report["seconds"] = round(time.perf_counter() - started, 1)
+        print(json.dumps(report), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
