@@ -134,7 +134,9 @@ def test_a_correction_learned_from_drapes_off_the_transfer_by_a_linear_field_is_
     free = np.setdiff1d(np.arange(g), np.unique(shorts.mesh.attachments["waist"]))
     np.testing.assert_allclose(corrected.points[free], expected[free], atol=1e-5)
     # beyond the trained range the model is held at its edge, not extrapolated
-    np.testing.assert_allclose(correction.offset(np.array([9.0, 0.0])), correction.offset(np.array([2.0, 0.0])))
+    edge = np.abs(shapes).max(axis=0)
+    np.testing.assert_allclose(correction.shape_limit, edge)
+    np.testing.assert_allclose(correction.offset(np.array([9.0, 0.0])), correction.offset(np.array([edge[0], 0.0])))
 
 
 def test_a_correction_needs_more_drapes_than_coefficients(shorts):

@@ -106,21 +106,22 @@ class ClothMesh:
 class DrapeCorrection:
     """What a ``surface`` fit adds to its transfer: the drape's shape dependence, learned from drapes.
 
-    For shape coefficients ``β (K,)`` (clipped to ``±shape_limit``, the range trained on) the
-    correction of the garment's vertices is ``coef[0] + Σₖ βₖ coef[k + 1]`` (a per-vertex
+    For shape coefficients ``β (K,)`` (each clipped to ``±shape_limit[k]``, the range trained
+    on) the correction of the garment's vertices is ``coef[0] + Σₖ βₖ coef[k + 1]`` (a per-vertex
     linear model, the low-frequency part of TailorNet's shape dependence). It is what the
     transfer (``fit.transfer_to_body``) misses: cut fabric hangs from where it is held
     and keeps its length, a bound vertex follows the skin.
 
     Attributes:
         coef: ``(K + 1, G, 3) float32`` metres.
-        shape_limit: β are clipped to ``±shape_limit`` before the model is applied.
+        shape_limit: ``(K,)`` (or one number for all): β are clipped to ``±shape_limit`` before
+            the model is applied (it is not extrapolated).
         bodies: drapes it was trained on.
         train_error_mm: median per-vertex error of the corrected transfer on those drapes.
     """
 
     coef: np.ndarray
-    shape_limit: float = 2.0
+    shape_limit: np.ndarray | float = 2.0
     bodies: int = 0
     train_error_mm: float = float("nan")
 
@@ -132,7 +133,8 @@ class DrapeCorrection:
         """``(G, 3) float64`` metres: the correction for body ``shape (k,)`` (missing coefficients are zero)."""
         beta = np.zeros(self.shape_dims)
         shape = np.asarray(shape, dtype=np.float64).ravel()[: self.shape_dims]
-        beta[: len(shape)] = np.clip(shape, -self.shape_limit, self.shape_limit)
+        limit = np.broadcast_to(np.asarray(self.shape_limit, dtype=np.float64), (self.shape_dims,))[: len(shape)]
+        beta[: len(shape)] = np.clip(shape, -limit, limit)
         return np.tensordot(np.concatenate([[1.0], beta]), self.coef.astype(np.float64), axes=1)
 
 

@@ -271,8 +271,7 @@ def transfer_to_body(garment: Garment, body: BodySurface, collider=None):
     return support_garment(garment, points, body, collider)
 
 
-def train_correction(garment: Garment, shapes: np.ndarray, drapes, *, ridge: float = 1e-2,
-                     shape_limit: float = 2.0) -> DrapeCorrection:
+def train_correction(garment: Garment, shapes: np.ndarray, drapes, *, ridge: float = 1e-2) -> DrapeCorrection:
     """Learn the ``surface`` fit's correction from drapes of ``garment``'s pattern on sampled bodies.
 
     Args:
@@ -282,7 +281,8 @@ def train_correction(garment: Garment, shapes: np.ndarray, drapes, *, ridge: flo
             garment's vertex order.
         ridge: penalty on the β coefficients (not the mean), in m² per unit β²; it keeps a
             small training set from fitting the drapes' wrinkle noise.
-        shape_limit: the β range sampled (the model is not extrapolated beyond it).
+
+    The model is not extrapolated: β are clipped to the range of ``shapes`` per coefficient.
 
     Returns:
         A :class:`DrapeCorrection` (ridge regression of ``drape − transfer_to_body`` on ``[1, β]``).
@@ -305,13 +305,13 @@ def train_correction(garment: Garment, shapes: np.ndarray, drapes, *, ridge: flo
             raise ShapeError(f"a drape of garment {garment.info.id!r} must have shape ({g}, 3), got {drape.shape}")
         moved, _ = transfer_to_body(garment, body_of_shape(shape))
         residuals.append((drape - moved).ravel())
-    x = np.hstack([np.ones((len(shapes), 1)), np.clip(shapes, -shape_limit, shape_limit)])
+    x = np.hstack([np.ones((len(shapes), 1)), shapes])
     penalty = ridge * np.eye(x.shape[1])
     penalty[0, 0] = 0.0
     r = np.stack(residuals)
     coef = np.linalg.solve(x.T @ x + penalty, x.T @ r)  # (K + 1, 3G)
     left = np.linalg.norm((r - x @ coef).reshape(len(shapes), g, 3), axis=2)
-    return DrapeCorrection(coef=coef.reshape(-1, g, 3).astype(np.float32), shape_limit=float(shape_limit),
+    return DrapeCorrection(coef=coef.reshape(-1, g, 3).astype(np.float32), shape_limit=np.abs(shapes).max(axis=0),
                            bodies=len(shapes), train_error_mm=float(np.median(np.median(left, axis=1)) * 1000))
 
 

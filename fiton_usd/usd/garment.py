@@ -245,7 +245,9 @@ def write_garment(garment: Garment, out_dir: str | Path) -> Path:
 def _author_correction(prim: Usd.Prim, correction: DrapeCorrection) -> None:
     coef = np.round(np.asarray(correction.coef, dtype=np.float64) / _CORRECTION_QUANTUM) * _CORRECTION_QUANTUM
     prim.GetAttribute("fiton:garment:correction").Set(Vt.Vec3fArray.FromNumpy(coef.reshape(-1, 3).astype(np.float32)))
-    record = {"shapeDims": correction.shape_dims, "shapeLimit": correction.shape_limit, "bodies": correction.bodies,
+    limit = np.broadcast_to(np.asarray(correction.shape_limit, dtype=np.float64), (correction.shape_dims,))
+    record = {"shapeDims": correction.shape_dims, "shapeLimit": [round(float(v), 6) for v in limit],
+              "bodies": correction.bodies,
               "trainErrorMm": round(float(correction.train_error_mm), 3)}
     prim.GetAttribute("fiton:garment:correctionInfo").Set(json.dumps(record, sort_keys=True))
 
@@ -261,7 +263,7 @@ def _read_correction(prim: Usd.Prim, points: int, path: Path) -> DrapeCorrection
                          f"not (shapeDims + 1) x {points} Cloth points (shapeDims {dims!r}); retrain it with "
                          "tools/train_garments.py")
     coef = np.asarray(value, dtype=np.float32).reshape(dims + 1, points, 3)
-    return DrapeCorrection(coef=coef, shape_limit=float(record.get("shapeLimit", 2.0)),
+    return DrapeCorrection(coef=coef, shape_limit=np.asarray(record.get("shapeLimit", 2.0), dtype=np.float64),
                            bodies=int(record.get("bodies", 0)),
                            train_error_mm=float(record.get("trainErrorMm", float("nan"))))
 
