@@ -11,8 +11,9 @@ from fiton_usd.errors import InputError
 from fiton_usd.garments import Garment
 from fiton_usd.garments.body import body_of_shape, template_body
 from fiton_usd.garments.build import build_garment, drape_pattern
-from fiton_usd.garments.collision import BodyCollider
+from fiton_usd.garments.collision import BodyCollider, push_out
 from fiton_usd.garments.fit import (
+    COLLISION_CLEARANCE,
     INSIDE_DEPTH,
     bind_to_surface,
     carry_binding,
@@ -127,12 +128,15 @@ def test_a_correction_learned_from_drapes_off_the_transfer_by_a_linear_field_is_
     np.testing.assert_allclose(correction.coef[0], mean, atol=1e-6)
     np.testing.assert_allclose(correction.coef[1:], slope, atol=1e-6)
     assert correction.train_error_mm < 1e-3 and correction.bodies == 5
-    # the surface fit adds it to its transfer (held waistband vertices are then kept out of the body)
+    # the surface fit adds it to its transfer (without a relax, only pushed out of the body)
     shape = np.array([0.7, -0.4])
-    corrected = fit_garment(replace(shorts, correction=correction), body_of_shape(shape), relax_steps=0)
-    expected = transfer_to_body(shorts, body_of_shape(shape))[0] + mean + np.tensordot(shape, slope, axes=1)
-    free = np.setdiff1d(np.arange(g), np.unique(shorts.mesh.attachments["waist"]))
-    np.testing.assert_allclose(corrected.points[free], expected[free], atol=1e-5)
+    body = body_of_shape(shape)
+    corrected = fit_garment(replace(shorts, correction=correction), body, relax_steps=0)
+    expected = transfer_to_body(shorts, body)[0] + mean + np.tensordot(shape, slope, axes=1)
+    expected = push_out(expected, BodyCollider(body.points, body.triangles),
+                        shorts.fabric.thickness + COLLISION_CLEARANCE)
+    np.testing.assert_allclose(corrected.points, expected, atol=1e-5)
+    assert corrected.figures["inside_share"] == 0.0
     # beyond the trained range the model is held at its edge, not extrapolated
     edge = np.abs(shapes).max(axis=0)
     np.testing.assert_allclose(correction.shape_limit, edge)

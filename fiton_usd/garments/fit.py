@@ -52,6 +52,10 @@ COLLISION_CLEARANCE = 0.002
 INSIDE_DEPTH = 1e-3
 #: Steps of the XPBD relax after the surface transfer.
 SURFACE_RELAX_STEPS = 20
+#: Steps of that relax when the garment's learned correction has already moved the transfer close
+#: to the drape: a few steps settle contacts and seams; a longer relax drifts off it (trousers'
+#: legs slide down by friction-held millimetres: 3 steps 6.6 mm, 6 steps 7.6 mm, 20 steps 15 mm).
+CORRECTED_RELAX_STEPS = 4
 #: 1/s: damping of that relax. A transfer starts out of balance and 20 steps end it mid-motion:
 #: heavier damping keeps it near the transfer, lighter lets it fall into place; on the catalogue
 #: neither wins for every body (20 to 400 tried), so it is the simulator's relax value.
@@ -316,7 +320,7 @@ def train_correction(garment: Garment, shapes: np.ndarray, drapes, *, ridge: flo
 
 
 def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface", under=(),
-                relax_steps: int = SURFACE_RELAX_STEPS) -> FittedGarment:
+                relax_steps: int | None = None) -> FittedGarment:
     """Fit ``garment`` to ``body`` (rest pose) and skin it to the body's skeleton.
 
     Args:
@@ -324,7 +328,9 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
         body: the avatar's body (``usd.look.read_body`` or ``body.body_of_shape``).
         method: one of :data:`METHODS`.
         under: already fitted inner layers (:class:`FittedGarment`), collided against.
-        relax_steps: XPBD steps after the ``surface`` transfer.
+        relax_steps: XPBD steps after the ``surface`` transfer (default :data:`CORRECTED_RELAX_STEPS`
+            for a garment with a learned correction, else :data:`SURFACE_RELAX_STEPS`); 0: the
+            transfer is only pushed out of the body and the inner layers.
 
     Returns:
         :class:`FittedGarment` with ``figures``: ``fit_seconds`` (placing the
@@ -367,9 +373,13 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
             points = points + garment.correction.offset(body.shape)
             if held is not None:  # pinned through the relax: out of the body now
                 points[held] = push_out(points[held], collider, garment.fabric.thickness + COLLISION_CLEARANCE)
+        if relax_steps is None:
+            relax_steps = SURFACE_RELAX_STEPS if garment.correction is None else CORRECTED_RELAX_STEPS
         if relax_steps > 0:
             points = relax(points, garment.mesh, garment.fabric, collider, steps=relax_steps, pins=held,
                            settings=surface_relax_settings(), system=_relax_system(garment, held)).points
+        else:
+            points = push_out(points, collider, garment.fabric.thickness + COLLISION_CLEARANCE)
     else:
         from .build import drape_pattern
         from .pattern import load_pattern
