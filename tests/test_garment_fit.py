@@ -161,3 +161,21 @@ def test_wearers_of_one_size_spread_in_stature_like_adults():
     assert 0.04 < np.std(heights) < 0.16  # metres: adults' stature spreads about 10 cm
     assert 0.6 < np.std(shapes[:, 1:]) < 1.4  # the other coefficients: the whole shape space
     np.testing.assert_array_equal(sample_wearer_shapes(np.random.default_rng(0), 40), shapes)
+
+
+@pytest.mark.slow
+def test_surface_fit_with_a_learned_correction_is_within_10_mm_of_the_drape(shorts):
+    """Issue 6's figure on a small seeded set: a correction from 8 coarse drapes, 2 held-out wearers."""
+    from fiton_usd.garments.body import sample_wearer_shapes
+
+    pattern = load_pattern(SHORTS)
+    train = sample_wearer_shapes(np.random.default_rng(7), 8, dims=4)
+    drapes = [drape_pattern(pattern, body_of_shape(s), resolution_cm=COARSE_CM)[0].points for s in train]
+    garment = replace(shorts, correction=train_correction(shorts, train, drapes))
+    for shape in sample_wearer_shapes(np.random.default_rng(2027), 2, dims=4):
+        body = body_of_shape(shape)
+        reference = fit_garment(garment, body, method="drape").points
+        error_mm = np.linalg.norm(fit_garment(garment, body).points - reference, axis=1) * 1000
+        plain_mm = np.linalg.norm(fit_garment(shorts, body).points - reference, axis=1) * 1000
+        assert np.median(error_mm) <= 10.0
+        assert np.median(error_mm) < np.median(plain_mm)  # the correction is what gets it there
