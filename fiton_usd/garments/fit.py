@@ -283,8 +283,8 @@ def train_correction(garment: Garment, shapes: np.ndarray, drapes, *, ridge: flo
         shapes: ``(N, K)`` shape coefficients of the bodies draped on.
         drapes: ``N`` arrays ``(G, 3)`` metres, the drapes (``build.drape_pattern``), in the
             garment's vertex order.
-        ridge: penalty on the β coefficients (not the mean), in m² per unit β²; it keeps a
-            small training set from fitting the drapes' wrinkle noise.
+        ridge: penalty on the β coefficients (not the mean), each β in units of its RMS over
+            ``shapes``; it keeps a small training set from fitting the drapes' wrinkle noise.
 
     The model is not extrapolated: β are clipped to the range of ``shapes`` per coefficient.
 
@@ -309,12 +309,16 @@ def train_correction(garment: Garment, shapes: np.ndarray, drapes, *, ridge: flo
             raise ShapeError(f"a drape of garment {garment.info.id!r} must have shape ({g}, 3), got {drape.shape}")
         moved, _ = transfer_to_body(garment, body_of_shape(shape))
         residuals.append((drape - moved).ravel())
-    x = np.hstack([np.ones((len(shapes), 1)), shapes])
+    # each coefficient in units of its spread, so one ridge suits β₀ (0.3σ among wearers) and the rest
+    spread = np.sqrt(np.mean(shapes**2, axis=0))
+    spread = np.where(spread > 0, spread, 1.0)
+    x = np.hstack([np.ones((len(shapes), 1)), shapes / spread])
     penalty = ridge * np.eye(x.shape[1])
     penalty[0, 0] = 0.0
     r = np.stack(residuals)
     coef = np.linalg.solve(x.T @ x + penalty, x.T @ r)  # (K + 1, 3G)
     left = np.linalg.norm((r - x @ coef).reshape(len(shapes), g, 3), axis=2)
+    coef[1:] /= spread[:, None]
     return DrapeCorrection(coef=coef.reshape(-1, g, 3).astype(np.float32), shape_limit=np.abs(shapes).max(axis=0),
                            bodies=len(shapes), train_error_mm=float(np.median(np.median(left, axis=1)) * 1000))
 
