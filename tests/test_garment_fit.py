@@ -122,12 +122,14 @@ def test_a_correction_learned_from_drapes_off_the_transfer_by_a_linear_field_is_
     rng = np.random.default_rng(11)
     g = len(shorts.mesh.points)
     mean, slope = 0.004 * rng.standard_normal((g, 3)), 0.002 * rng.standard_normal((2, g, 3))
-    shapes = np.clip(rng.standard_normal((5, 2)), -1.5, 1.5)
+    shapes = np.clip(rng.standard_normal((8, 2)), -1.5, 1.5)
     drapes = [transfer_to_body(shorts, body_of_shape(s))[0] + mean + np.tensordot(s, slope, axes=1) for s in shapes]
     correction = train_correction(shorts, shapes, drapes, ridge=1e-12)
     np.testing.assert_allclose(correction.coef[0], mean, atol=1e-6)
     np.testing.assert_allclose(correction.coef[1:], slope, atol=1e-6)
-    assert correction.train_error_mm < 1e-3 and correction.bodies == 5
+    assert correction.train_error_mm < 1e-3 and correction.bodies == 8
+    # cross-validated on folds it was not trained on: exact data, so hardly any relax is best
+    assert correction.relax_steps <= 2 and correction.validation_error_mm < 1.0
     # the surface fit adds it to its transfer (without a relax, only pushed out of the body)
     shape = np.array([0.7, -0.4])
     body = body_of_shape(shape)
@@ -148,8 +150,10 @@ def test_a_correction_needs_more_drapes_than_coefficients(shorts):
 
     with pytest.raises(ShapeError, match="N >= K"):
         train_correction(shorts, np.zeros((3, 2)), [shorts.mesh.points] * 3)
+    with pytest.raises(ShapeError, match="N >= K"):
+        train_correction(shorts, np.zeros((5, 2)), [shorts.mesh.points] * 5)  # 4 folds leave 3 to train on
     with pytest.raises(ShapeError, match="must have shape"):
-        train_correction(shorts, np.zeros((4, 2)), [shorts.mesh.points[:-1]] * 4)
+        train_correction(shorts, np.zeros((8, 2)), [shorts.mesh.points[:-1]] * 8)
 
 
 def test_wearers_of_one_size_spread_in_stature_like_adults():

@@ -12,7 +12,8 @@ and what is learned is stored in the garment asset:
 ``correction`` (the ``surface`` fit's, ``fiton:garment:correction``)
     ``fit.train_correction``: a per-vertex ridge regression from [1, β] to what
     the surface transfer misses (drape − transfer), on drapes at the garment's own
-    resolution (the vertices must correspond).
+    resolution (the vertices must correspond); the relax steps after it are chosen
+    by 4-fold cross-validation, whose error is reported (``validation_error_mm``).
 
 Drapes are deterministic; ``--cache DIR`` keeps each one as a ``.npy`` named by a
 hash of the pattern file, the shape and the resolution, so a rerun (after a
@@ -160,7 +161,9 @@ def main(argv: list[str] | None = None) -> int:
                       "rebuild it with `fiton garment build`", file=sys.stderr)
                 return 1
             garment.correction = train_correction(garment, shapes, drapes, ridge=args.ridge)
-            report["correction_train_error_mm"] = round(garment.correction.train_error_mm, 2)
+            report.update(correction_train_error_mm=round(garment.correction.train_error_mm, 2),
+                          correction_validation_error_mm=round(garment.correction.validation_error_mm, 2),
+                          correction_relax_steps=garment.correction.relax_steps)
         write_garment(garment, asset.parent)
         report["seconds"] = round(time.perf_counter() - started, 1)
         print(json.dumps(report), flush=True)

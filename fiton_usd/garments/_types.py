@@ -118,12 +118,17 @@ class DrapeCorrection:
             the model is applied (it is not extrapolated).
         bodies: drapes it was trained on.
         train_error_mm: median per-vertex error of the corrected transfer on those drapes.
+        relax_steps: XPBD relax steps after the correction (chosen by cross-validation).
+        validation_error_mm: the cross-validated median per-vertex error of the whole fit
+            (correction and relax) against drapes it was not trained on.
     """
 
     coef: np.ndarray
     shape_limit: np.ndarray | float = 2.0
     bodies: int = 0
     train_error_mm: float = float("nan")
+    relax_steps: int = 4
+    validation_error_mm: float = float("nan")
 
     @property
     def shape_dims(self) -> int:

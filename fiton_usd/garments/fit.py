@@ -52,10 +52,11 @@ COLLISION_CLEARANCE = 0.002
 INSIDE_DEPTH = 1e-3
 #: Steps of the XPBD relax after the surface transfer.
 SURFACE_RELAX_STEPS = 20
-#: Steps of that relax when the garment's learned correction has already moved the transfer close
-#: to the drape: a few steps settle contacts and seams; a longer relax drifts off it (trousers'
-#: legs slide down by friction-held millimetres: 3 steps 6.6 mm, 6 steps 7.6 mm, 20 steps 15 mm).
-CORRECTED_RELAX_STEPS = 4
+#: Relax step counts a learned correction is validated with (``train_correction``). After a
+#: correction the transfer is near the drape: a few steps settle contacts and seams, a longer
+#: relax can drift off it (trousers' legs slide down: 3 steps 6.6 mm, 6 steps 7.6 mm, 20 steps
+#: 15 mm), or on a garment the drape left still sliding (a dress), follow it further.
+CORRECTED_RELAX_CHOICES = (0, 2, 4, 8, 16)
 #: 1/s: damping of that relax. A transfer starts out of balance and 20 steps end it mid-motion:
 #: heavier damping keeps it near the transfer, lighter lets it fall into place; on the catalogue
 #: neither wins for every body (20 to 400 tried), so it is the simulator's relax value.
@@ -275,8 +276,29 @@ def transfer_to_body(garment: Garment, body: BodySurface, collider=None):
     return support_garment(garment, points, body, collider)
 
 
-def train_correction(garment: Garment, shapes: np.ndarray, drapes, *, ridge: float = 1e-2) -> DrapeCorrection:
+def _ridge_coefficients(shapes: np.ndarray, residuals: np.ndarray, ridge: float) -> np.ndarray:
+    """``(K + 1, D)``: ridge regression of ``residuals (N, D)`` on ``[1, β]``, each β scaled to unit RMS first."""
+    # in units of its spread, so one ridge suits β₀ (0.3σ among wearers) and the rest alike
+    spread = np.sqrt(np.mean(shapes**2, axis=0))
+    spread = np.where(spread > 0, spread, 1.0)
+    x = np.hstack([np.ones((len(shapes), 1)), shapes / spread])
+    penalty = ridge * np.eye(x.shape[1])
+    penalty[0, 0] = 0.0
+    coef = np.linalg.solve(x.T @ x + penalty, x.T @ residuals)
+    coef[1:] /= spread[:, None]
+    return coef
+
+
+def train_correction(garment: Garment, shapes: np.ndarray, drapes, *, ridge: float = 1e-2, folds: int = 4,
+                     relax_choices: tuple[int, ...] = CORRECTED_RELAX_CHOICES) -> DrapeCorrection:
     """Learn the ``surface`` fit's correction from drapes of ``garment``'s pattern on sampled bodies.
+
+    The correction is a ridge regression of ``drape − transfer_to_body`` on ``[1, β]``.
+    How many relax steps follow it is chosen by ``folds``-fold cross-validation: each
+    fold's drapes are predicted by the model of the others, relaxed by each of
+    ``relax_choices`` steps, and compared with the drape; the choice with the lowest
+    median error is kept, and that error is the correction's ``validation_error_mm``
+    (an estimate of the error on bodies it has not seen).
 
     Args:
         garment: the catalogue garment (its template drape and binding).
@@ -285,42 +307,63 @@ def train_correction(garment: Garment, shapes: np.ndarray, drapes, *, ridge: flo
             garment's vertex order.
         ridge: penalty on the β coefficients (not the mean), each β in units of its RMS over
             ``shapes``; it keeps a small training set from fitting the drapes' wrinkle noise.
+        folds: cross-validation folds (2 to N).
+        relax_choices: relax step counts tried (0: only pushed out of the body).
 
     The model is not extrapolated: β are clipped to the range of ``shapes`` per coefficient.
 
     Returns:
-        A :class:`DrapeCorrection` (ridge regression of ``drape − transfer_to_body`` on ``[1, β]``).
+        A :class:`DrapeCorrection`.
 
     Raises:
-        ShapeError: a drape of another vertex count, or fewer drapes than shape coefficients + 2.
+        ShapeError: a drape of another vertex count, or fewer drapes than shape coefficients + 2
+            (per fold too: every training split needs K + 2).
     """
+    from dataclasses import replace
+
     from ..errors import ShapeError
     from .body import body_of_shape
 
     shapes = np.asarray(shapes, dtype=np.float64)
-    if shapes.ndim != 2 or len(shapes) != len(drapes) or len(shapes) < shapes.shape[1] + 2:
-        raise ShapeError(f"need (N, K) shapes with N drapes and N >= K + 2, got shapes {shapes.shape} and "
-                         f"{len(drapes)} drapes")
+    n = len(shapes)
+    train_size = n - -(-n // max(folds, 1))  # the smallest training split
+    if shapes.ndim != 2 or n != len(drapes) or not 2 <= folds <= n or train_size < shapes.shape[1] + 2:
+        raise ShapeError(f"need (N, K) shapes with N drapes and N >= K + 2 in every one of {folds} folds, got "
+                         f"shapes {shapes.shape} and {len(drapes)} drapes")
+    if not relax_choices or min(relax_choices) < 0:
+        raise InputError(f"relax_choices must be step counts >= 0, got {relax_choices!r}")
     g = len(garment.mesh.points)
-    residuals = []
+    bodies, targets, residuals = [], [], []
     for shape, drape in zip(shapes, drapes, strict=True):
         drape = np.asarray(drape, dtype=np.float64)
         if drape.shape != (g, 3):
             raise ShapeError(f"a drape of garment {garment.info.id!r} must have shape ({g}, 3), got {drape.shape}")
-        moved, _ = transfer_to_body(garment, body_of_shape(shape))
+        body = body_of_shape(shape)
+        moved, _ = transfer_to_body(garment, body)
+        bodies.append(body)
+        targets.append(drape)
         residuals.append((drape - moved).ravel())
-    # each coefficient in units of its spread, so one ridge suits β₀ (0.3σ among wearers) and the rest
-    spread = np.sqrt(np.mean(shapes**2, axis=0))
-    spread = np.where(spread > 0, spread, 1.0)
-    x = np.hstack([np.ones((len(shapes), 1)), shapes / spread])
-    penalty = ridge * np.eye(x.shape[1])
-    penalty[0, 0] = 0.0
     r = np.stack(residuals)
-    coef = np.linalg.solve(x.T @ x + penalty, x.T @ r)  # (K + 1, 3G)
-    left = np.linalg.norm((r - x @ coef).reshape(len(shapes), g, 3), axis=2)
-    coef[1:] /= spread[:, None]
-    return DrapeCorrection(coef=coef.reshape(-1, g, 3).astype(np.float32), shape_limit=np.abs(shapes).max(axis=0),
-                           bodies=len(shapes), train_error_mm=float(np.median(np.median(left, axis=1)) * 1000))
+    limit = np.abs(shapes).max(axis=0)
+    errors: dict[int, list[float]] = {steps: [] for steps in relax_choices}
+    for fold in range(folds):
+        held = np.arange(fold, n, folds)
+        rest = np.setdiff1d(np.arange(n), held)
+        coef = _ridge_coefficients(shapes[rest], r[rest], ridge).reshape(-1, g, 3)
+        trial = replace(garment, correction=DrapeCorrection(coef=coef, shape_limit=limit))
+        for i in held:
+            for steps in relax_choices:
+                fitted = fit_garment(trial, bodies[i], relax_steps=steps)
+                errors[steps].append(float(np.median(np.linalg.norm(fitted.points - targets[i], axis=1))))
+    best = min(relax_choices, key=lambda steps: (np.median(errors[steps]), steps))
+    coef = _ridge_coefficients(shapes, r, ridge)
+    x = np.hstack([np.ones((n, 1)), shapes])
+    left = np.linalg.norm((r - x @ coef).reshape(n, g, 3), axis=2)
+    log.info("%s: correction from %d drapes, %d relax steps (validation median %s mm)", garment.info.id, n, best,
+             {steps: round(1000 * float(np.median(e)), 2) for steps, e in errors.items()})
+    return DrapeCorrection(coef=coef.reshape(-1, g, 3).astype(np.float32), shape_limit=limit, bodies=n,
+                           train_error_mm=float(np.median(np.median(left, axis=1)) * 1000), relax_steps=int(best),
+                           validation_error_mm=float(np.median(errors[best]) * 1000))
 
 
 def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface", under=(),
@@ -332,9 +375,9 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
         body: the avatar's body (``usd.look.read_body`` or ``body.body_of_shape``).
         method: one of :data:`METHODS`.
         under: already fitted inner layers (:class:`FittedGarment`), collided against.
-        relax_steps: XPBD steps after the ``surface`` transfer (default :data:`CORRECTED_RELAX_STEPS`
-            for a garment with a learned correction, else :data:`SURFACE_RELAX_STEPS`); 0: the
-            transfer is only pushed out of the body and the inner layers.
+        relax_steps: XPBD steps after the ``surface`` transfer (default: the learned correction's
+            ``relax_steps``, or :data:`SURFACE_RELAX_STEPS` without one); 0: the transfer is only
+            pushed out of the body and the inner layers.
 
     Returns:
         :class:`FittedGarment` with ``figures``: ``fit_seconds`` (placing the
@@ -378,7 +421,7 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
             if held is not None:  # pinned through the relax: out of the body now
                 points[held] = push_out(points[held], collider, garment.fabric.thickness + COLLISION_CLEARANCE)
         if relax_steps is None:
-            relax_steps = SURFACE_RELAX_STEPS if garment.correction is None else CORRECTED_RELAX_STEPS
+            relax_steps = SURFACE_RELAX_STEPS if garment.correction is None else garment.correction.relax_steps
         if relax_steps > 0:
             points = relax(points, garment.mesh, garment.fabric, collider, steps=relax_steps, pins=held,
                            settings=surface_relax_settings(), system=_relax_system(garment, held)).points

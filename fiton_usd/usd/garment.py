@@ -247,8 +247,9 @@ def _author_correction(prim: Usd.Prim, correction: DrapeCorrection) -> None:
     prim.GetAttribute("fiton:garment:correction").Set(Vt.Vec3fArray.FromNumpy(coef.reshape(-1, 3).astype(np.float32)))
     limit = np.broadcast_to(np.asarray(correction.shape_limit, dtype=np.float64), (correction.shape_dims,))
     record = {"shapeDims": correction.shape_dims, "shapeLimit": [round(float(v), 6) for v in limit],
-              "bodies": correction.bodies,
-              "trainErrorMm": round(float(correction.train_error_mm), 3)}
+              "bodies": correction.bodies, "relaxSteps": int(correction.relax_steps),
+              "trainErrorMm": round(float(correction.train_error_mm), 3),
+              "validationErrorMm": round(float(correction.validation_error_mm), 3)}
     prim.GetAttribute("fiton:garment:correctionInfo").Set(json.dumps(record, sort_keys=True))
 
 
@@ -265,7 +266,9 @@ def _read_correction(prim: Usd.Prim, points: int, path: Path) -> DrapeCorrection
     coef = np.asarray(value, dtype=np.float32).reshape(dims + 1, points, 3)
     return DrapeCorrection(coef=coef, shape_limit=np.asarray(record.get("shapeLimit", 2.0), dtype=np.float64),
                            bodies=int(record.get("bodies", 0)),
-                           train_error_mm=float(record.get("trainErrorMm", float("nan"))))
+                           train_error_mm=float(record.get("trainErrorMm", float("nan"))),
+                           relax_steps=int(record.get("relaxSteps", 4)),
+                           validation_error_mm=float(record.get("validationErrorMm", float("nan"))))
 
 
 # ------------------------------------------------------------------------------------ reading
