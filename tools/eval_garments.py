@@ -26,13 +26,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from _drapes import drape  # noqa: E402
 
 from fiton_usd.assemble.clips import standard_clips  # noqa: E402
 from fiton_usd.garments.body import SHAPE_LIMIT, body_of_shape, sample_wearer_shapes  # noqa: E402
@@ -70,6 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--garments", help="comma-separated ids (default: every catalogue garment)")
     parser.add_argument("--shapes", type=int, default=5, help="held-out shapes per garment (>= 5 for the record)")
     parser.add_argument("--seed", type=int, default=2027, help="not the training seed")
+    parser.add_argument("--cache", type=Path, help="reuse reference drapes kept here (tools/_drapes.py); "
+                        "their time is then not measured")
     parser.add_argument("--population", choices=POPULATIONS, default="wearers",
                         help="the bodies sampled (see the module docstring)")
     parser.add_argument("--frames", type=int, default=6, help="frames of the test motion checked")
@@ -99,12 +102,16 @@ def main(argv: list[str] | None = None) -> int:
         drape_s = []
         for shape in shapes:
             body = body_of_shape(shape)
-            started = time.perf_counter()
-            reference = fit_garment(garment, body, method="drape")
-            drape_s.append(time.perf_counter() - started)
+            reference, seconds = drape(garment.pattern, shape, garment.resolution_cm, args.cache)
+            if len(reference) != len(garment.mesh.points):
+                print(f"{gid}: its pattern no longer meshes to the asset's points; rebuild it with "
+                      "`fiton garment build`", file=sys.stderr)
+                return 1
+            if seconds is not None:
+                drape_s.append(seconds)
             for m in methods:
                 fitted = fit_garment(garment, body, method=m)
-                d = np.linalg.norm(fitted.points.astype(np.float64) - reference.points, axis=1) * 1000
+                d = np.linalg.norm(fitted.points.astype(np.float64) - reference, axis=1) * 1000
                 per[m]["err"].append(np.median(d))
                 per[m]["p95"].append(np.percentile(d, 95))
                 per[m]["rest"].append(100 * fitted.figures["inside_share"])
@@ -117,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
             rows.append((gid, m, len(garment.mesh.points), f["err"], f["p95"], f["rest"], f["motion"],
                          f["motion_pushed"], f["s"]))
             summary[f"{gid}/{m}"] = f
-        summary[f"{gid}/drape_seconds"] = float(np.median(drape_s))
+        summary[f"{gid}/drape_seconds"] = float(np.median(drape_s)) if drape_s else float("nan")
         rows.append((gid, "drape", len(garment.mesh.points), 0.0, 0.0, float("nan"), float("nan"), float("nan"),
                      float(np.median(drape_s))))
     lines = [f"Garment fitting against `drape`, {args.shapes} held-out shapes per garment ({args.population}, "
@@ -135,11 +142,15 @@ def main(argv: list[str] | None = None) -> int:
         "surface_inside_rest_pct": max((s["rest"] for s in surf), default=0.0),
         "surface_inside_motion_pct": max((s["motion_pushed"] for s in surf), default=0.0),
         "surface_seconds": max((s["s"] for s in surf), default=0.0),
-        "drape_seconds": max((v for k, v in summary.items() if k.endswith("/drape_seconds")), default=0.0),
+        "drape_seconds": max((v for k, v in summary.items() if k.endswith("/drape_seconds") and not np.isnan(v)),
+                             default=float("nan")),
         "regression_seconds": max((v["s"] for k, v in summary.items() if k.endswith("/regression")), default=0.0),
     }
     lines += ["", "| figure (worst garment) | value | target | met |", "|---|---|---|---|"]
     for name, value in checks.items():
+        if np.isnan(value):  # every drape came from --cache
+            lines.append(f"| {name} | not measured (cached) | ≤ {TARGETS[name]} | n/a |")
+            continue
         ok = value <= TARGETS[name]
         missed += [] if ok else [name]
         lines.append(f"| {name} | {value:.3f} | ≤ {TARGETS[name]} | {'yes' if ok else 'NO'} |")

@@ -15,9 +15,9 @@ and what is learned is stored in the garment asset:
     resolution (the vertices must correspond); the relax steps after it are chosen
     by 4-fold cross-validation, whose error is reported (``validation_error_mm``).
 
-Drapes are deterministic; ``--cache DIR`` keeps each one as a ``.npy`` named by a
-hash of the pattern file, the shape and the resolution, so a rerun (after a
-changed ridge, or an interrupted run) re-drapes only what is missing. Changing
+Drapes are deterministic; ``--cache DIR`` (``tools/_drapes.py``) keeps each one as a
+``.npy`` named by a hash of the pattern file, the shape and the resolution, so a
+rerun (after a changed ridge, or an interrupted run) re-drapes only what is missing. Changing
 the simulator or a pattern changes the drapes: rebuild the asset
 (``fiton garment build``), then retrain without the old cache.
 
@@ -29,11 +29,9 @@ Usage: python tools/train_garments.py [--fit regression,correction] [--garments 
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -41,10 +39,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fiton_usd.garments.body import body_of_shape, sample_wearer_shapes, template_body  # noqa: E402
-from fiton_usd.garments.build import drape_pattern  # noqa: E402
+from _drapes import drape_many  # noqa: E402
+
+from fiton_usd.garments.body import sample_wearer_shapes  # noqa: E402
 from fiton_usd.garments.fit import fit_scale_translation, train_correction  # noqa: E402
-from fiton_usd.garments.pattern import load_pattern  # noqa: E402
 
 FITS = ("regression", "correction")
 #: Ridge penalty on the shape coefficients (not the intercept): keeps 50 samples well conditioned.
@@ -53,36 +51,6 @@ RIDGE = 1e-3
 
 def bbox_centre(points: np.ndarray) -> np.ndarray:
     return 0.5 * (points.min(axis=0) + points.max(axis=0))
-
-
-def _drape(args) -> np.ndarray:
-    pattern_path, shape, resolution, cache = args
-    path = None
-    if cache is not None:
-        key = hashlib.sha1(Path(pattern_path).read_bytes() + np.asarray(shape if shape is not None else [],
-                           dtype=np.float64).tobytes() + repr(resolution).encode()).hexdigest()[:16]
-        path = Path(cache) / f"{Path(pattern_path).name.split('.')[0]}-{key}.npy"
-        if path.exists():
-            return np.load(path)
-    body = template_body() if shape is None else body_of_shape(shape)
-    mesh, _ = drape_pattern(load_pattern(pattern_path), body, resolution_cm=resolution)
-    if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".part.npy")
-        np.save(tmp, mesh.points)
-        tmp.replace(path)
-    return mesh.points
-
-
-def drape_many(pattern_path: Path, shapes, resolution: float | None, jobs: int, cache: Path | None) -> list:
-    """Drapes ``(V, 3)`` of the pattern on each body of ``shapes`` (``None``: the template), ``jobs`` in parallel.
-
-    With ``cache``, each drape is kept as a ``.npy`` (see the module docstring) and read back
-    instead of re-draped.
-    """
-    tasks = [(str(pattern_path), s, resolution, None if cache is None else str(cache)) for s in shapes]
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        return list(pool.map(_drape, tasks))
 
 
 def train_regression(pattern_path: Path, shapes: np.ndarray, resolution: float, jobs: int,
