@@ -70,8 +70,9 @@ def test_scale_and_translation_of_a_known_transform_are_recovered():
     np.testing.assert_allclose(regression_transform(regression, np.array([5.0, -5.0])), truth)
 
 
-#: Median per-vertex error (mm) the surface fit keeps to on this seeded set. Issue 6 asks
-#: 10 mm; the catalogue figures, measured by tools/eval_garments.py, are 9.5–13 mm.
+#: Median per-vertex error (mm) the surface fit without a learned correction keeps to on these two
+#: bodies, 32–38 cm taller or shorter than the template (far outside one size's wearers). Issue 6's
+#: 10 mm is met with the correction: the slow test below and tools/eval_garments.py.
 SURFACE_MEDIAN_MM = 15.0
 
 
