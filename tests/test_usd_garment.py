@@ -61,7 +61,7 @@ def test_garment_asset_round_trips_through_write_and_read(tmp_path):
     assert back.correction is None  # untrained
 
 
-def test_the_surface_correction_round_trips_to_a_hundredth_of_a_millimetre(tmp_path):
+def test_the_surface_correction_round_trips_to_a_tenth_of_a_millimetre(tmp_path):
     from pxr import Vt
 
     from fiton_usd.garments import DrapeCorrection
@@ -75,7 +75,7 @@ def test_the_surface_correction_round_trips_to_a_hundredth_of_a_millimetre(tmp_p
     assert (back.shape_dims, back.bodies, back.train_error_mm) == (3, 24, 3.25)
     assert (back.relax_steps, back.validation_error_mm) == (8, 6.5)
     np.testing.assert_array_equal(back.shape_limit, [0.6, 2.0, 1.5])
-    np.testing.assert_allclose(back.coef, coef, atol=0.6e-5)
+    np.testing.assert_allclose(back.coef, coef, atol=0.6e-4)
     # a correction that does not match the Cloth points is refused, naming the attribute and the fix
     stage = Usd.Stage.Open(str(path))
     attr = stage.GetDefaultPrim().GetAttribute("fiton:garment:correction")

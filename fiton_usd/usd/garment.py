@@ -47,8 +47,9 @@ CATALOG_ENV = "FITON_CATALOG"
 #: UsdPreviewSurface roughness of cloth: matte woven/knit fabric.
 _FABRIC_ROUGHNESS = 0.8
 _PANEL_FAMILY = "panel"
-#: m: the correction is stored rounded to a hundredth of a millimetre (shorter text, no loss that matters).
-_CORRECTION_QUANTUM = 1e-5
+#: m (per unit β for the shape terms): the correction is stored rounded to a tenth of a millimetre;
+#: shorter text, and far below the drapes' own noise (millimetres).
+_CORRECTION_QUANTUM = 1e-4
 
 
 # ------------------------------------------------------------------ JSON of numpy-holding records
