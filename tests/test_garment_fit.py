@@ -125,7 +125,8 @@ def test_a_correction_learned_from_drapes_off_the_transfer_by_a_linear_field_is_
     mean, slope = 0.004 * rng.standard_normal((g, 3)), 0.002 * rng.standard_normal((2, g, 3))
     shapes = np.clip(rng.standard_normal((8, 2)), -1.5, 1.5)
     drapes = [transfer_to_body(shorts, body_of_shape(s))[0] + mean + np.tensordot(s, slope, axes=1) for s in shapes]
-    correction = train_correction(shorts, shapes, drapes, ridge=1e-12)
+    correction = train_correction(shorts, shapes, drapes, ridge=(10.0, 1e-12))
+    assert correction.ridge == 1e-12  # cross-validation prefers no shrinking on exact data
     np.testing.assert_allclose(correction.coef[0], mean, atol=1e-6)
     np.testing.assert_allclose(correction.coef[1:], slope, atol=1e-6)
     assert correction.train_error_mm < 1e-3 and correction.bodies == 8

@@ -12,8 +12,9 @@ and what is learned is stored in the garment asset:
 ``correction`` (the ``surface`` fit's, ``fiton:garment:correction``)
     ``fit.train_correction``: a per-vertex ridge regression from [1, β] to what
     the surface transfer misses (drape − transfer), on drapes at the garment's own
-    resolution (the vertices must correspond); the relax steps after it are chosen
-    by 4-fold cross-validation, whose error is reported (``validation_error_mm``).
+    resolution (the vertices must correspond); its ridge and the relax steps after
+    it are chosen by 4-fold cross-validation, whose error is reported
+    (``validation_error_mm``).
 
 Drapes are deterministic; ``--cache DIR`` (``tools/_drapes.py``) keeps each one as a
 ``.npy`` named by a hash of the pattern file, the shape and the resolution, so a
@@ -42,7 +43,7 @@ sys.path.insert(0, str(ROOT))
 from _drapes import drape_many  # noqa: E402
 
 from fiton_usd.garments.body import sample_wearer_shapes  # noqa: E402
-from fiton_usd.garments.fit import fit_scale_translation, train_correction  # noqa: E402
+from fiton_usd.garments.fit import CORRECTION_RIDGE_CHOICES, fit_scale_translation, train_correction  # noqa: E402
 
 FITS = ("regression", "correction")
 #: Ridge penalty on the shape coefficients (not the intercept): keeps 50 samples well conditioned.
@@ -83,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="bodies of the correction (full-resolution drapes, > shape dims + 1)")
     parser.add_argument("--shape-dims", type=int, default=10, help="shape coefficients learned from")
     parser.add_argument("--resolution", type=float, default=3.0, help="the regression's drape edge length, cm")
-    parser.add_argument("--ridge", type=float, default=1e-2, help="the correction's ridge penalty")
+    parser.add_argument("--ridge", help="the correction's ridge penalty, or several to choose from by "
+                        "cross-validation (comma-separated; default: fit.CORRECTION_RIDGE_CHOICES)")
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--catalog", type=Path, default=ROOT / "catalog")
@@ -102,6 +104,11 @@ def main(argv: list[str] | None = None) -> int:
               f"{args.shape_dims + 2}", file=sys.stderr)
         return 2
     cache = args.cache if str(args.cache) else None
+    try:
+        ridges = CORRECTION_RIDGE_CHOICES if args.ridge is None else tuple(float(v) for v in args.ridge.split(","))
+    except ValueError:
+        print(f"--ridge {args.ridge!r}: give numbers separated by commas, e.g. 0.1,1,10", file=sys.stderr)
+        return 2
     ids = args.garments.split(",") if args.garments else sorted(
         p.parent.name for p in args.catalog.glob("*/*.pattern.json"))
     if not ids:
@@ -128,10 +135,11 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{gid}: the pattern no longer meshes to the asset's {len(garment.mesh.points)} points; "
                       "rebuild it with `fiton garment build`", file=sys.stderr)
                 return 1
-            garment.correction = train_correction(garment, shapes, drapes, ridge=args.ridge)
+            garment.correction = train_correction(garment, shapes, drapes, ridge=ridges)
             report.update(correction_train_error_mm=round(garment.correction.train_error_mm, 2),
                           correction_validation_error_mm=round(garment.correction.validation_error_mm, 2),
-                          correction_relax_steps=garment.correction.relax_steps)
+                          correction_relax_steps=garment.correction.relax_steps,
+                          correction_ridge=garment.correction.ridge)
         write_garment(garment, asset.parent)
         report["seconds"] = round(time.perf_counter() - started, 1)
         print(json.dumps(report), flush=True)

@@ -121,6 +121,7 @@ class DrapeCorrection:
         relax_steps: XPBD relax steps after the correction (chosen by cross-validation).
         validation_error_mm: the cross-validated median per-vertex error of the whole fit
             (correction and relax) against drapes it was not trained on.
+        ridge: the ridge penalty it was fitted with (chosen by cross-validation).
     """
 
     coef: np.ndarray
@@ -129,6 +130,7 @@ class DrapeCorrection:
     train_error_mm: float = float("nan")
     relax_steps: int = 4
     validation_error_mm: float = float("nan")
+    ridge: float = float("nan")
 
     @property
     def shape_dims(self) -> int:

@@ -57,6 +57,8 @@ SURFACE_RELAX_STEPS = 20
 #: relax can drift off it (trousers' legs slide down: 3 steps 6.6 mm, 6 steps 7.6 mm, 20 steps
 #: 15 mm), or on a garment the drape left still sliding (a dress), follow it further.
 CORRECTED_RELAX_CHOICES = (0, 2, 4, 8, 16)
+#: Ridge penalties a learned correction is validated with (standardised β; 24 drapes, 11 terms).
+CORRECTION_RIDGE_CHOICES = (0.01, 0.1, 0.3, 1.0, 3.0, 10.0)
 #: 1/s: damping of that relax. A transfer starts out of balance and 20 steps end it mid-motion:
 #: heavier damping keeps it near the transfer, lighter lets it fall into place; on the catalogue
 #: neither wins for every body (20 to 400 tried), so it is the simulator's relax value.
@@ -289,16 +291,18 @@ def _ridge_coefficients(shapes: np.ndarray, residuals: np.ndarray, ridge: float)
     return coef
 
 
-def train_correction(garment: Garment, shapes: np.ndarray, drapes, *, ridge: float = 1e-2, folds: int = 4,
+def train_correction(garment: Garment, shapes: np.ndarray, drapes, *,
+                     ridge: float | tuple[float, ...] = CORRECTION_RIDGE_CHOICES, folds: int = 4,
                      relax_choices: tuple[int, ...] = CORRECTED_RELAX_CHOICES) -> DrapeCorrection:
     """Learn the ``surface`` fit's correction from drapes of ``garment``'s pattern on sampled bodies.
 
     The correction is a ridge regression of ``drape − transfer_to_body`` on ``[1, β]``.
-    How many relax steps follow it is chosen by ``folds``-fold cross-validation: each
-    fold's drapes are predicted by the model of the others, relaxed by each of
-    ``relax_choices`` steps, and compared with the drape; the choice with the lowest
-    median error is kept, and that error is the correction's ``validation_error_mm``
-    (an estimate of the error on bodies it has not seen).
+    Its ridge (when several are given) and how many relax steps follow it are chosen by
+    ``folds``-fold cross-validation: each fold's drapes are predicted by the model of
+    the others and compared with the drape, first as predicted (the ridge), then
+    relaxed by each of ``relax_choices`` steps; the choices with the lowest median
+    error are kept, and that error is the correction's ``validation_error_mm`` (an
+    estimate of the error on bodies it has not seen).
 
     Args:
         garment: the catalogue garment (its template drape and binding).
@@ -306,7 +310,8 @@ def train_correction(garment: Garment, shapes: np.ndarray, drapes, *, ridge: flo
         drapes: ``N`` arrays ``(G, 3)`` metres, the drapes (``build.drape_pattern``), in the
             garment's vertex order.
         ridge: penalty on the β coefficients (not the mean), each β in units of its RMS over
-            ``shapes``; it keeps a small training set from fitting the drapes' wrinkle noise.
+            ``shapes``, or the penalties to choose from; it keeps a small training set from
+            fitting the drapes' path-dependent noise (folds, where a dress settles on the shoulders).
         folds: cross-validation folds (2 to N).
         relax_choices: relax step counts tried (0: only pushed out of the body).
 
@@ -345,10 +350,18 @@ def train_correction(garment: Garment, shapes: np.ndarray, drapes, *, ridge: flo
         residuals.append((drape - moved).ravel())
     r = np.stack(residuals)
     limit = np.abs(shapes).max(axis=0)
+    splits = [(np.setdiff1d(np.arange(n), np.arange(fold, n, folds)), np.arange(fold, n, folds))
+              for fold in range(folds)]
+    x = np.hstack([np.ones((n, 1)), shapes])
+    ridges = tuple(np.atleast_1d(np.asarray(ridge, dtype=np.float64)).tolist())
+    predicted: dict[float, list[float]] = {value: [] for value in ridges}
+    for value in ridges:
+        for rest, held in splits:
+            left = (r[held] - x[held] @ _ridge_coefficients(shapes[rest], r[rest], value)).reshape(len(held), g, 3)
+            predicted[value] += np.median(np.linalg.norm(left, axis=2), axis=1).tolist()
+    ridge = min(ridges, key=lambda value: (np.median(predicted[value]), -value))
     errors: dict[int, list[float]] = {steps: [] for steps in relax_choices}
-    for fold in range(folds):
-        held = np.arange(fold, n, folds)
-        rest = np.setdiff1d(np.arange(n), held)
+    for rest, held in splits:
         coef = _ridge_coefficients(shapes[rest], r[rest], ridge).reshape(-1, g, 3)
         trial = replace(garment, correction=DrapeCorrection(coef=coef, shape_limit=limit))
         for i in held:
@@ -357,13 +370,13 @@ def train_correction(garment: Garment, shapes: np.ndarray, drapes, *, ridge: flo
                 errors[steps].append(float(np.median(np.linalg.norm(fitted.points - targets[i], axis=1))))
     best = min(relax_choices, key=lambda steps: (np.median(errors[steps]), steps))
     coef = _ridge_coefficients(shapes, r, ridge)
-    x = np.hstack([np.ones((n, 1)), shapes])
     left = np.linalg.norm((r - x @ coef).reshape(n, g, 3), axis=2)
-    log.info("%s: correction from %d drapes, %d relax steps (validation median %s mm)", garment.info.id, n, best,
-             {steps: round(1000 * float(np.median(e)), 2) for steps, e in errors.items()})
+    log.info("%s: correction from %d drapes, ridge %g (validation median %s mm), %d relax steps (%s mm)",
+             garment.info.id, n, ridge, {v: round(1000 * float(np.median(e)), 2) for v, e in predicted.items()},
+             best, {steps: round(1000 * float(np.median(e)), 2) for steps, e in errors.items()})
     return DrapeCorrection(coef=coef.reshape(-1, g, 3).astype(np.float32), shape_limit=limit, bodies=n,
                            train_error_mm=float(np.median(np.median(left, axis=1)) * 1000), relax_steps=int(best),
-                           validation_error_mm=float(np.median(errors[best]) * 1000))
+                           validation_error_mm=float(np.median(errors[best]) * 1000), ridge=float(ridge))
 
 
 def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface", under=(),

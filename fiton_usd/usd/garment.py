@@ -250,7 +250,8 @@ def _author_correction(prim: Usd.Prim, correction: DrapeCorrection) -> None:
     record = {"shapeDims": correction.shape_dims, "shapeLimit": [round(float(v), 6) for v in limit],
               "bodies": correction.bodies, "relaxSteps": int(correction.relax_steps),
               "trainErrorMm": round(float(correction.train_error_mm), 3),
-              "validationErrorMm": round(float(correction.validation_error_mm), 3)}
+              "validationErrorMm": round(float(correction.validation_error_mm), 3),
+              "ridge": float(correction.ridge)}
     prim.GetAttribute("fiton:garment:correctionInfo").Set(json.dumps(record, sort_keys=True))
 
 
@@ -269,7 +270,8 @@ def _read_correction(prim: Usd.Prim, points: int, path: Path) -> DrapeCorrection
                            bodies=int(record.get("bodies", 0)),
                            train_error_mm=float(record.get("trainErrorMm", float("nan"))),
                            relax_steps=int(record.get("relaxSteps", 4)),
-                           validation_error_mm=float(record.get("validationErrorMm", float("nan"))))
+                           validation_error_mm=float(record.get("validationErrorMm", float("nan"))),
+                           ridge=float(record.get("ridge", float("nan"))))
 
 
 # ------------------------------------------------------------------------------------ reading
