@@ -23,7 +23,7 @@ the simulator or a pattern changes the drapes: rebuild the asset
 (``fiton garment build``), then retrain without the old cache.
 
 Usage: python tools/train_garments.py [--fit regression,correction] [--garments tshirt,trousers]
-       [--bodies 50] [--correction-bodies 24] [--shape-dims 10] [--resolution 3.0] [--seed 7]
+       [--bodies 50] [--correction-bodies 32] [--shape-dims 10] [--resolution 3.0] [--seed 7]
        [--jobs 2] [--catalog DIR] [--cache DIR]
 """
 
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fit", default=",".join(FITS), help=f"comma-separated, of {', '.join(FITS)}")
     parser.add_argument("--garments", help="comma-separated garment ids (default: every catalogue garment)")
     parser.add_argument("--bodies", type=int, default=50, help="bodies of the regression (>= 50 for the record)")
-    parser.add_argument("--correction-bodies", type=int, default=24,
+    parser.add_argument("--correction-bodies", type=int, default=32,
                         help="bodies of the correction (full-resolution drapes, > shape dims + 1)")
     parser.add_argument("--shape-dims", type=int, default=10, help="shape coefficients learned from")
     parser.add_argument("--resolution", type=float, default=3.0, help="the regression's drape edge length, cm")

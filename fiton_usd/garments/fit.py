@@ -57,7 +57,7 @@ SURFACE_RELAX_STEPS = 20
 #: relax can drift off it (trousers' legs slide down: 3 steps 6.6 mm, 6 steps 7.6 mm, 20 steps
 #: 15 mm), or on a garment the drape left still sliding (a dress), follow it further.
 CORRECTED_RELAX_CHOICES = (0, 2, 4, 8, 16)
-#: Ridge penalties a learned correction is validated with (standardised β; 24 drapes, 11 terms).
+#: Ridge penalties a learned correction is validated with (standardised β; 32 drapes, 11 terms).
 CORRECTION_RIDGE_CHOICES = (0.01, 0.1, 0.3, 1.0, 3.0, 10.0)
 #: 1/s: damping of that relax. A transfer starts out of balance and 20 steps end it mid-motion:
 #: heavier damping keeps it near the transfer, lighter lets it fall into place; on the catalogue
