@@ -99,9 +99,11 @@ def main(argv: list[str] | None = None) -> int:
     if unknown or not fits:
         print(f"--fit {args.fit!r}: choose from {', '.join(FITS)}", file=sys.stderr)
         return 2
-    if "correction" in fits and args.correction_bodies < args.shape_dims + 2:
-        print(f"--correction-bodies {args.correction_bodies}: need at least --shape-dims + 2 = "
-              f"{args.shape_dims + 2}", file=sys.stderr)
+    # 4-fold cross-validation: every training split needs shape dims + 2 drapes
+    fewest = next(n for n in range(1, 10_000) if n - -(-n // 4) >= args.shape_dims + 2)
+    if "correction" in fits and args.correction_bodies < fewest:
+        print(f"--correction-bodies {args.correction_bodies}: {args.shape_dims} shape coefficients need at least "
+              f"{fewest} (4-fold cross-validation)", file=sys.stderr)
         return 2
     cache = args.cache if str(args.cache) else None
     try:
