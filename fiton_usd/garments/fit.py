@@ -54,9 +54,9 @@ INSIDE_DEPTH = 1e-3
 SURFACE_RELAX_STEPS = 20
 #: Relax step counts a learned correction is validated with (``train_correction``). After a
 #: correction the transfer is near the drape: a few steps settle contacts and seams, a longer
-#: relax can drift off it (trousers' legs slide down: 3 steps 6.6 mm, 6 steps 7.6 mm, 20 steps
-#: 15 mm), or on a garment the drape left still sliding (a dress), follow it further.
-CORRECTED_RELAX_CHOICES = (0, 2, 4, 8, 16)
+#: relax drifts off it (trousers' legs slide down: 3 steps 6.6 mm, 6 steps 7.6 mm, 20 steps
+#: 15 mm). At most 8: about 0.45 s for 10k vertices (issue 6: a fit ≤ 1 s); 16 gained a skirt 0.2 mm.
+CORRECTED_RELAX_CHOICES = (0, 2, 4, 8)
 #: Ridge penalties a learned correction is validated with (standardised β; 32 drapes, 11 terms).
 CORRECTION_RIDGE_CHOICES = (0.01, 0.1, 0.3, 1.0, 3.0, 10.0)
 #: 1/s: damping of that relax. A transfer starts out of balance and 20 steps end it mid-motion:
