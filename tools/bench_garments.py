@@ -25,8 +25,8 @@ from fiton_usd.garments.body import body_of_shape  # noqa: E402
 from fiton_usd.garments.fit import fit_garment, template_binding  # noqa: E402
 from fiton_usd.usd.garment import catalog_dir, read_garment  # noqa: E402
 
-#: A held-out body: not the template, not a training shape.
-SHAPE = np.array([0.8, -0.6, 0.4, 0.3, -0.2])
+#: A held-out body among one size's wearers (β₀ 0.25: 8 cm taller than the template), not a training shape.
+SHAPE = np.array([0.25, -0.6, 0.4, 0.3, -0.2])
 
 
 def main(argv: list[str] | None = None) -> int:
