@@ -389,8 +389,8 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
         method: one of :data:`METHODS`.
         under: already fitted inner layers (:class:`FittedGarment`), collided against.
         relax_steps: XPBD steps after the ``surface`` transfer (default: the learned correction's
-            ``relax_steps``, or :data:`SURFACE_RELAX_STEPS` without one); 0: the transfer is only
-            pushed out of the body and the inner layers.
+            ``relax_steps``, or :data:`SURFACE_RELAX_STEPS` without one). The result is pushed
+            out of the body and the inner layers last (with 0 steps, that is all).
 
     Returns:
         :class:`FittedGarment` with ``figures``: ``fit_seconds`` (placing the
@@ -438,8 +438,8 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
         if relax_steps > 0:
             points = relax(points, garment.mesh, garment.fabric, collider, steps=relax_steps, pins=held,
                            settings=surface_relax_settings(), system=_relax_system(garment, held)).points
-        else:
-            points = push_out(points, collider, garment.fabric.thickness + COLLISION_CLEARANCE)
+        # what a short relax leaves inside the body or an inner layer (its contacts hold at most a step)
+        points = push_out(points, collider, garment.fabric.thickness + COLLISION_CLEARANCE)
     else:
         from .build import drape_pattern
         from .pattern import load_pattern
