@@ -147,6 +147,16 @@ def test_a_correction_learned_from_drapes_off_the_transfer_by_a_linear_field_is_
     np.testing.assert_allclose(correction.offset(np.array([9.0, 0.0])), correction.offset(np.array([edge[0], 0.0])))
 
 
+def test_a_correction_takes_the_stature_square_when_the_drapes_bend_with_stature(shorts):
+    rng = np.random.default_rng(12)
+    bend = 0.01 * rng.standard_normal((len(shorts.mesh.points), 3))
+    shapes = np.clip(rng.standard_normal((8, 2)), -1.5, 1.5)
+    drapes = [transfer_to_body(shorts, body_of_shape(s))[0] + s[0] ** 2 * bend for s in shapes]
+    correction = train_correction(shorts, shapes, drapes, ridge=1e-12, relax_choices=(0,))
+    assert correction.stature_squared and correction.shape_dims == 2
+    np.testing.assert_allclose(correction.offset(np.array([0.8, 0.3])), 0.64 * bend, atol=1e-5)
+
+
 def test_a_correction_needs_more_drapes_than_coefficients(shorts):
     from fiton_usd.errors import ShapeError
 

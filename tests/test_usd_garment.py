@@ -67,12 +67,13 @@ def test_the_surface_correction_round_trips_to_a_tenth_of_a_millimetre(tmp_path)
     from fiton_usd.garments import DrapeCorrection
 
     garment = tube_garment()
-    coef = np.random.default_rng(2).normal(0, 0.01, (4, len(garment.mesh.points), 3)).astype(np.float32)
-    garment.correction = DrapeCorrection(coef=coef, shape_limit=np.array([0.6, 2.0, 1.5]), bodies=24,
+    coef = np.random.default_rng(2).normal(0, 0.01, (5, len(garment.mesh.points), 3)).astype(np.float32)
+    garment.correction = DrapeCorrection(coef=coef, shape_limit=np.array([0.6, 2.0, 1.5]), stature_squared=True,
+                                         bodies=24,
                                          train_error_mm=3.25, relax_steps=8, validation_error_mm=6.5, ridge=0.3)
     path = write_garment(garment, tmp_path / "tshirt")
     back = read_garment(path).correction
-    assert (back.shape_dims, back.bodies, back.train_error_mm) == (3, 24, 3.25)
+    assert (back.shape_dims, back.stature_squared, back.bodies, back.train_error_mm) == (3, True, 24, 3.25)
     assert (back.relax_steps, back.validation_error_mm, back.ridge) == (8, 6.5, 0.3)
     np.testing.assert_array_equal(back.shape_limit, [0.6, 2.0, 1.5])
     np.testing.assert_allclose(back.coef, coef, atol=0.6e-4)

@@ -107,15 +107,19 @@ class DrapeCorrection:
     """What a ``surface`` fit adds to its transfer: the drape's shape dependence, learned from drapes.
 
     For shape coefficients ``β (K,)`` (each clipped to ``±shape_limit[k]``, the range trained
-    on) the correction of the garment's vertices is ``coef[0] + Σₖ βₖ coef[k + 1]`` (a per-vertex
-    linear model, the low-frequency part of TailorNet's shape dependence). It is what the
+    on) the correction of the garment's vertices is ``coef · features(β)``, the features
+    ``[1, β₁..β_K]`` and, with ``stature_squared``, ``β₀²`` last (a per-vertex model, the
+    low-frequency part of TailorNet's shape dependence; the square because a dress on a
+    short body drops until something holds it: a threshold, not a slope). It is what the
     transfer (``fit.transfer_to_body``) misses: cut fabric hangs from where it is held
     and keeps its length, a bound vertex follows the skin.
 
     Attributes:
-        coef: ``(K + 1, G, 3) float32`` metres.
+        coef: ``(F, G, 3) float32`` metres per unit feature, ``F = K + 1`` (``K + 2`` with
+            ``stature_squared``).
         shape_limit: ``(K,)`` (or one number for all): β are clipped to ``±shape_limit`` before
             the model is applied (it is not extrapolated).
+        stature_squared: the model has the ``β₀²`` term.
         bodies: drapes it was trained on.
         train_error_mm: median per-vertex error of the corrected transfer on those drapes.
         relax_steps: XPBD relax steps after the correction (chosen by cross-validation).
@@ -126,6 +130,7 @@ class DrapeCorrection:
 
     coef: np.ndarray
     shape_limit: np.ndarray | float = 2.0
+    stature_squared: bool = False
     bodies: int = 0
     train_error_mm: float = float("nan")
     relax_steps: int = 4
@@ -134,15 +139,26 @@ class DrapeCorrection:
 
     @property
     def shape_dims(self) -> int:
-        return int(self.coef.shape[0]) - 1
+        return int(self.coef.shape[0]) - 1 - int(self.stature_squared)
 
-    def offset(self, shape: np.ndarray) -> np.ndarray:
-        """``(G, 3) float64`` metres: the correction for body ``shape (k,)`` (missing coefficients are zero)."""
+    def features(self, shape: np.ndarray) -> np.ndarray:
+        """``(F,)``: the model's features of body ``shape (k,)`` (clipped; missing coefficients are zero)."""
         beta = np.zeros(self.shape_dims)
         shape = np.asarray(shape, dtype=np.float64).ravel()[: self.shape_dims]
         limit = np.broadcast_to(np.asarray(self.shape_limit, dtype=np.float64), (self.shape_dims,))[: len(shape)]
         beta[: len(shape)] = np.clip(shape, -limit, limit)
-        return np.tensordot(np.concatenate([[1.0], beta]), self.coef.astype(np.float64), axes=1)
+        return correction_features(beta[None], self.stature_squared)[0]
+
+    def offset(self, shape: np.ndarray) -> np.ndarray:
+        """``(G, 3) float64`` metres: the correction for body ``shape (k,)``."""
+        return np.tensordot(self.features(shape), self.coef.astype(np.float64), axes=1)
+
+
+def correction_features(shapes: np.ndarray, stature_squared: bool) -> np.ndarray:
+    """``(N, F)`` features of a :class:`DrapeCorrection` for ``shapes (N, K)``: ``[1, β, (β₀²)]``."""
+    shapes = np.asarray(shapes, dtype=np.float64)
+    columns = [np.ones((len(shapes), 1)), shapes] + ([shapes[:, :1] ** 2] if stature_squared else [])
+    return np.hstack(columns)
 
 
 @dataclass

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ._types import BodySurface, DrapeCorrection, FittedGarment, Garment
+from ._types import BodySurface, DrapeCorrection, FittedGarment, Garment, correction_features
 from .body import TEMPLATE_MODEL, model_body, template_body
 
 log = logging.getLogger(__name__)
@@ -278,17 +278,19 @@ def transfer_to_body(garment: Garment, body: BodySurface, collider=None):
     return support_garment(garment, points, body, collider)
 
 
-def _ridge_coefficients(shapes: np.ndarray, residuals: np.ndarray, ridge: float) -> np.ndarray:
-    """``(K + 1, D)``: ridge regression of ``residuals (N, D)`` on ``[1, β]``, each β scaled to unit RMS first."""
-    # in units of its spread, so one ridge suits β₀ (0.3σ among wearers) and the rest alike
-    spread = np.sqrt(np.mean(shapes**2, axis=0))
+def _ridge_coefficients(features: np.ndarray, residuals: np.ndarray, ridge: float) -> np.ndarray:
+    """``(F, D)``: ridge regression of ``residuals (N, D)`` on ``features (N, F)`` (the first column the constant).
+
+    Each non-constant feature is scaled to unit RMS first, so one ridge suits β₀ (0.3σ among
+    wearers), its square and the rest alike; the constant is not penalised.
+    """
+    spread = np.sqrt(np.mean(features**2, axis=0))
+    spread[0] = 1.0
     spread = np.where(spread > 0, spread, 1.0)
-    x = np.hstack([np.ones((len(shapes), 1)), shapes / spread])
+    x = features / spread
     penalty = ridge * np.eye(x.shape[1])
     penalty[0, 0] = 0.0
-    coef = np.linalg.solve(x.T @ x + penalty, x.T @ residuals)
-    coef[1:] /= spread[:, None]
-    return coef
+    return np.linalg.solve(x.T @ x + penalty, x.T @ residuals) / spread[:, None]
 
 
 def train_correction(garment: Garment, shapes: np.ndarray, drapes, *,
@@ -296,13 +298,13 @@ def train_correction(garment: Garment, shapes: np.ndarray, drapes, *,
                      relax_choices: tuple[int, ...] = CORRECTED_RELAX_CHOICES) -> DrapeCorrection:
     """Learn the ``surface`` fit's correction from drapes of ``garment``'s pattern on sampled bodies.
 
-    The correction is a ridge regression of ``drape − transfer_to_body`` on ``[1, β]``.
-    Its ridge (when several are given) and how many relax steps follow it are chosen by
-    ``folds``-fold cross-validation: each fold's drapes are predicted by the model of
-    the others and compared with the drape, first as predicted (the ridge), then
-    relaxed by each of ``relax_choices`` steps; the choices with the lowest median
-    error are kept, and that error is the correction's ``validation_error_mm`` (an
-    estimate of the error on bodies it has not seen).
+    The correction is a ridge regression of ``drape − transfer_to_body`` on ``[1, β]``,
+    or on ``[1, β, β₀²]``. The model, its ridge (when several are given) and how many
+    relax steps follow it are chosen by ``folds``-fold cross-validation: each fold's
+    drapes are predicted by the model of the others and compared with the drape, first
+    as predicted (model and ridge), then relaxed by each of ``relax_choices`` steps;
+    the choices with the lowest median error are kept, and that error is the
+    correction's ``validation_error_mm`` (an estimate of the error on bodies it has not seen).
 
     Args:
         garment: the catalogue garment (its template drape and binding).
@@ -352,31 +354,38 @@ def train_correction(garment: Garment, shapes: np.ndarray, drapes, *,
     limit = np.abs(shapes).max(axis=0)
     splits = [(np.setdiff1d(np.arange(n), np.arange(fold, n, folds)), np.arange(fold, n, folds))
               for fold in range(folds)]
-    x = np.hstack([np.ones((n, 1)), shapes])
     ridges = tuple(np.atleast_1d(np.asarray(ridge, dtype=np.float64)).tolist())
-    predicted: dict[float, list[float]] = {value: [] for value in ridges}
-    for value in ridges:
-        for rest, held in splits:
-            left = (r[held] - x[held] @ _ridge_coefficients(shapes[rest], r[rest], value)).reshape(len(held), g, 3)
-            predicted[value] += np.median(np.linalg.norm(left, axis=2), axis=1).tolist()
-    ridge = min(ridges, key=lambda value: (np.median(predicted[value]), -value))
+    # the model (with or without β₀², which ridge) by the fold error of the prediction alone
+    predicted: dict[tuple[bool, float], list[float]] = {}
+    for quad in (False, True):
+        x = correction_features(shapes, quad)
+        for value in ridges:
+            scores = predicted.setdefault((quad, value), [])
+            for rest, held in splits:
+                left = r[held] - x[held] @ _ridge_coefficients(x[rest], r[rest], value)
+                scores += np.median(np.linalg.norm(left.reshape(len(held), g, 3), axis=2), axis=1).tolist()
+    quad, ridge = min(predicted, key=lambda k: (np.median(predicted[k]), k[0], -k[1]))
+    x = correction_features(shapes, quad)
+    # then the relax after it, by the fold error of the whole fit
     errors: dict[int, list[float]] = {steps: [] for steps in relax_choices}
     for rest, held in splits:
-        coef = _ridge_coefficients(shapes[rest], r[rest], ridge).reshape(-1, g, 3)
-        trial = replace(garment, correction=DrapeCorrection(coef=coef, shape_limit=limit))
+        coef = _ridge_coefficients(x[rest], r[rest], ridge).reshape(-1, g, 3)
+        trial = replace(garment, correction=DrapeCorrection(coef=coef, shape_limit=limit, stature_squared=quad))
         for i in held:
             for steps in relax_choices:
                 fitted = fit_garment(trial, bodies[i], relax_steps=steps)
                 errors[steps].append(float(np.median(np.linalg.norm(fitted.points - targets[i], axis=1))))
     best = min(relax_choices, key=lambda steps: (np.median(errors[steps]), steps))
-    coef = _ridge_coefficients(shapes, r, ridge)
+    coef = _ridge_coefficients(x, r, ridge)
     left = np.linalg.norm((r - x @ coef).reshape(n, g, 3), axis=2)
-    log.info("%s: correction from %d drapes, ridge %g (validation median %s mm), %d relax steps (%s mm)",
-             garment.info.id, n, ridge, {v: round(1000 * float(np.median(e)), 2) for v, e in predicted.items()},
+    log.info("%s: correction from %d drapes, %s, ridge %g (validation median %s mm), %d relax steps (%s mm)",
+             garment.info.id, n, "with β₀²" if quad else "linear", ridge,
+             {f"{'q' if k[0] else 'l'}{k[1]:g}": round(1000 * float(np.median(e)), 2) for k, e in predicted.items()},
              best, {steps: round(1000 * float(np.median(e)), 2) for steps, e in errors.items()})
-    return DrapeCorrection(coef=coef.reshape(-1, g, 3).astype(np.float32), shape_limit=limit, bodies=n,
-                           train_error_mm=float(np.median(np.median(left, axis=1)) * 1000), relax_steps=int(best),
-                           validation_error_mm=float(np.median(errors[best]) * 1000), ridge=float(ridge))
+    return DrapeCorrection(coef=coef.reshape(-1, g, 3).astype(np.float32), shape_limit=limit, stature_squared=quad,
+                           bodies=n, train_error_mm=float(np.median(np.median(left, axis=1)) * 1000),
+                           relax_steps=int(best), validation_error_mm=float(np.median(errors[best]) * 1000),
+                           ridge=float(ridge))
 
 
 def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface", under=(),

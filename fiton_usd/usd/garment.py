@@ -248,6 +248,7 @@ def _author_correction(prim: Usd.Prim, correction: DrapeCorrection) -> None:
     prim.GetAttribute("fiton:garment:correction").Set(Vt.Vec3fArray.FromNumpy(coef.reshape(-1, 3).astype(np.float32)))
     limit = np.broadcast_to(np.asarray(correction.shape_limit, dtype=np.float64), (correction.shape_dims,))
     record = {"shapeDims": correction.shape_dims, "shapeLimit": [round(float(v), 6) for v in limit],
+              "statureSquared": bool(correction.stature_squared),
               "bodies": correction.bodies, "relaxSteps": int(correction.relax_steps),
               "trainErrorMm": round(float(correction.train_error_mm), 3),
               "validationErrorMm": round(float(correction.validation_error_mm), 3),
@@ -261,12 +262,15 @@ def _read_correction(prim: Usd.Prim, points: int, path: Path) -> DrapeCorrection
         return None
     record = _json_attr(prim, "correctionInfo", path)
     dims = record.get("shapeDims")
-    if not isinstance(dims, int) or len(value) != (dims + 1) * points:
+    quad = bool(record.get("statureSquared", False))
+    terms = dims + 1 + int(quad) if isinstance(dims, int) else None
+    if terms is None or len(value) != terms * points:
         raise InputError(f"<{prim.GetPath()}> in {str(path)!r}: fiton:garment:correction has {len(value)} vectors, "
-                         f"not (shapeDims + 1) x {points} Cloth points (shapeDims {dims!r}); retrain it with "
-                         "tools/train_garments.py")
-    coef = np.asarray(value, dtype=np.float32).reshape(dims + 1, points, 3)
+                         f"not {terms!r} terms x {points} Cloth points (shapeDims {dims!r}, statureSquared {quad}); "
+                         "retrain it with tools/train_garments.py")
+    coef = np.asarray(value, dtype=np.float32).reshape(terms, points, 3)
     return DrapeCorrection(coef=coef, shape_limit=np.asarray(record.get("shapeLimit", 2.0), dtype=np.float64),
+                           stature_squared=quad,
                            bodies=int(record.get("bodies", 0)),
                            train_error_mm=float(record.get("trainErrorMm", float("nan"))),
                            relax_steps=int(record.get("relaxSteps", 4)),
