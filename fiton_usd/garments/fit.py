@@ -13,9 +13,11 @@ The three methods, fastest first:
     barycentric coordinates, offset in the triangle's frame), carried to the new
     body (same topology: open-body's shape space) and hung where the garment is
     held (:func:`transfer_to_body`); a catalogue garment then adds its learned
-    :class:`~fiton_usd.garments._types.DrapeCorrection` (a per-vertex linear model
-    in β of what the transfer misses, trained on drapes by ``tools/train_garments.py``);
-    last, a short XPBD relax with the garment's own rest lengths and body collisions.
+    :class:`~fiton_usd.garments._types.DrapeCorrection` (a per-vertex model in β of
+    what the transfer misses, trained on drapes by ``tools/train_garments.py``,
+    :func:`train_correction`); then a short XPBD relax with the garment's own rest
+    lengths and body collisions (0–8 steps after a correction, as validated; 20
+    without one), and last a push-out of the body and the inner layers.
 ``drape``
     The full simulation of the garment's pattern on the new body: the reference
     the other two are measured against (``tools/eval_garments.py``).
@@ -50,7 +52,7 @@ METHODS = ("surface", "regression", "drape")
 COLLISION_CLEARANCE = 0.002
 #: Depth beyond which a garment vertex counts as inside the body (issue 6: 1 mm).
 INSIDE_DEPTH = 1e-3
-#: Steps of the XPBD relax after the surface transfer.
+#: Steps of the XPBD relax after a surface transfer without a learned correction (an imported garment).
 SURFACE_RELAX_STEPS = 20
 #: Relax step counts a learned correction is validated with (``train_correction``). After a
 #: correction the transfer is near the drape: a few steps settle contacts and seams, a longer
