@@ -7,7 +7,8 @@ methods. The shapes are those of one size's wearers (``--population wearers``,
 the whole shape space (``shape-space``: every coefficient N(0, 1), which for
 open-body's stature means 1.1–2.4 m bodies in one garment size).
 
-Reported per method: per-vertex error against the drape (mm,
+Reported per method (``--uncorrected`` adds the surface fit without the garment's learned
+correction, for comparison): per-vertex error against the drape (mm,
 median and 95th percentile), the share of garment vertices more than 1 mm inside
 the body at rest, the same share during the test motion (the ``arms_raise``
 clip, garment skinned by its transferred weights; before and after the push-out
@@ -18,7 +19,7 @@ when a target of issue 6 is missed (surface: median ≤ 10 mm, ≤ 0.5 % inside 
 rest, ≤ 2 % during the motion, ≤ 1 s; drape ≤ 60 s; regression ≤ 50 ms).
 
 Usage: python tools/eval_garments.py [--garments tshirt,skirt] [--shapes 5] [--seed 2027] [--frames 6]
-       [--population wearers|shape-space]
+       [--population wearers|shape-space] [--uncorrected] [--cache DIR]
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +45,8 @@ from fiton_usd.garments.skinning import linear_blend_skin, pose_body, push_out_l
 from fiton_usd.usd.garment import read_garment  # noqa: E402
 
 POPULATIONS = ("wearers", "shape-space")
+#: The row of ``--uncorrected``: the surface fit without the garment's learned correction (not a target).
+UNCORRECTED = "surface-uncorrected"
 TARGETS = {"surface_median_mm": 10.0, "surface_inside_rest_pct": 0.5, "surface_inside_motion_pct": 2.0,
            "surface_seconds": 1.0, "drape_seconds": 60.0, "regression_seconds": 0.05}
 
@@ -71,6 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--garments", help="comma-separated ids (default: every catalogue garment)")
     parser.add_argument("--shapes", type=int, default=5, help="held-out shapes per garment (>= 5 for the record)")
     parser.add_argument("--seed", type=int, default=2027, help="not the training seed")
+    parser.add_argument("--uncorrected", action="store_true",
+                        help=f"also the surface fit without its learned correction ({UNCORRECTED!r} rows)")
     parser.add_argument("--cache", type=Path, help="reuse reference drapes kept here (tools/_drapes.py); "
                         "their time is then not measured")
     parser.add_argument("--population", choices=POPULATIONS, default="wearers",
@@ -98,6 +104,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         garment = read_garment(path)
         methods = ["surface"] + (["regression"] if garment.regression else [])
+        if args.uncorrected and garment.correction is not None:
+            methods.append(UNCORRECTED)
         per = {m: {"err": [], "p95": [], "rest": [], "motion": [], "motion_pushed": [], "s": []} for m in methods}
         drape_s = []
         for shape in shapes:
@@ -110,7 +118,10 @@ def main(argv: list[str] | None = None) -> int:
             if seconds is not None:
                 drape_s.append(seconds)
             for m in methods:
-                fitted = fit_garment(garment, body, method=m)
+                if m == UNCORRECTED:
+                    fitted = fit_garment(replace(garment, correction=None), body, method="surface")
+                else:
+                    fitted = fit_garment(garment, body, method=m)
                 d = np.linalg.norm(fitted.points.astype(np.float64) - reference, axis=1) * 1000
                 per[m]["err"].append(np.median(d))
                 per[m]["p95"].append(np.percentile(d, 95))
