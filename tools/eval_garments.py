@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
             summary[f"{gid}/{m}"] = f
         summary[f"{gid}/drape_seconds"] = float(np.median(drape_s)) if drape_s else float("nan")
         rows.append((gid, "drape", len(garment.mesh.points), 0.0, 0.0, float("nan"), float("nan"), float("nan"),
-                     float(np.median(drape_s))))
+                     summary[f"{gid}/drape_seconds"]))
     lines = [f"Garment fitting against `drape`, {args.shapes} held-out shapes per garment ({args.population}, "
              f"seed {args.seed}; medians over shapes; "
              f"inside: share of vertices > {INSIDE_DEPTH * 1000:.0f} mm inside the body)", "",
