@@ -20,6 +20,7 @@ from fiton_usd.garments.fit import (
     fit_garment,
     fit_scale_translation,
     regression_transform,
+    ridge_regression,
     train_correction,
     transfer_to_body,
 )
@@ -195,3 +196,14 @@ def test_surface_fit_with_a_learned_correction_is_within_10_mm_of_the_drape(shor
         plain_mm = np.linalg.norm(fit_garment(shorts, body).points - reference, axis=1) * 1000
         assert np.median(error_mm) <= 10.0
         assert np.median(error_mm) < np.median(plain_mm)  # the correction is what gets it there
+
+
+def test_ridge_regression_shrinks_the_slopes_but_not_the_mean():
+    rng = np.random.default_rng(4)
+    x = np.hstack([np.ones((30, 1)), rng.normal(0, [0.3, 2.0], (30, 2))])
+    truth = np.array([[0.5, -1.0], [2.0, 0.0], [-0.7, 3.0]])
+    y = x @ truth
+    np.testing.assert_allclose(ridge_regression(x, y, 1e-12), truth, atol=1e-8)
+    shrunk = ridge_regression(x, y, 1e6)
+    assert np.abs(shrunk[1:]).max() < 1e-3  # every slope, whatever its feature's spread
+    np.testing.assert_allclose(shrunk[0], y.mean(axis=0) - x[:, 1:].mean(axis=0) @ shrunk[1:], atol=1e-6)

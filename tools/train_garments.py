@@ -43,10 +43,15 @@ sys.path.insert(0, str(ROOT))
 from _drapes import drape_many  # noqa: E402
 
 from fiton_usd.garments.body import sample_wearer_shapes  # noqa: E402
-from fiton_usd.garments.fit import CORRECTION_RIDGE_CHOICES, fit_scale_translation, train_correction  # noqa: E402
+from fiton_usd.garments.fit import (  # noqa: E402
+    CORRECTION_RIDGE_CHOICES,
+    fit_scale_translation,
+    ridge_regression,
+    train_correction,
+)
 
 FITS = ("regression", "correction")
-#: Ridge penalty on the shape coefficients (not the intercept): keeps 50 samples well conditioned.
+#: Ridge penalty on the standardised shape coefficients (not the intercept): keeps 50 samples well conditioned.
 RIDGE = 1e-3
 
 
@@ -62,9 +67,7 @@ def train_regression(pattern_path: Path, shapes: np.ndarray, resolution: float, 
     centre = bbox_centre(template)
     y = np.stack([fit_scale_translation(template, d, centre) for d in samples])  # (N, 6)
     x = np.hstack([np.ones((len(shapes), 1)), shapes])
-    penalty = RIDGE * np.eye(x.shape[1])
-    penalty[0, 0] = 0.0
-    coef = np.linalg.solve(x.T @ x + penalty, x.T @ y)
+    coef = ridge_regression(x, y, RIDGE)
     residual = y - x @ coef
     # the per-vertex error of the six-number fit itself, on the training drapes (mm)
     fit_err = [np.median(np.linalg.norm(st[:3] * (template - centre) + centre + st[3:] - d, axis=1)) * 1000

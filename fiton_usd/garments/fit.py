@@ -45,7 +45,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["METHODS", "SurfaceBinding", "fit_garment", "bind_to_surface", "carry_binding", "transfer_to_body",
            "train_correction", "regression_transform", "fit_scale_translation", "inside_fraction", "template_binding",
-           "support_garment"]
+           "support_garment", "ridge_regression"]
 
 METHODS = ("surface", "regression", "drape")
 #: m beyond the fabric's thickness a moved garment is pushed out of the body (the simulator's margin).
@@ -280,7 +280,7 @@ def transfer_to_body(garment: Garment, body: BodySurface, collider=None):
     return support_garment(garment, points, body, collider)
 
 
-def _ridge_coefficients(features: np.ndarray, residuals: np.ndarray, ridge: float) -> np.ndarray:
+def ridge_regression(features: np.ndarray, residuals: np.ndarray, ridge: float) -> np.ndarray:
     """``(F, D)``: ridge regression of ``residuals (N, D)`` on ``features (N, F)`` (the first column the constant).
 
     Each non-constant feature is scaled to unit RMS first, so one ridge suits β₀ (0.3σ among
@@ -364,21 +364,21 @@ def train_correction(garment: Garment, shapes: np.ndarray, drapes, *,
         for value in ridges:
             scores = predicted.setdefault((quad, value), [])
             for rest, held in splits:
-                left = r[held] - x[held] @ _ridge_coefficients(x[rest], r[rest], value)
+                left = r[held] - x[held] @ ridge_regression(x[rest], r[rest], value)
                 scores += np.median(np.linalg.norm(left.reshape(len(held), g, 3), axis=2), axis=1).tolist()
     quad, ridge = min(predicted, key=lambda k: (np.median(predicted[k]), k[0], -k[1]))
     x = correction_features(shapes, quad)
     # then the relax after it, by the fold error of the whole fit
     errors: dict[int, list[float]] = {steps: [] for steps in relax_choices}
     for rest, held in splits:
-        coef = _ridge_coefficients(x[rest], r[rest], ridge).reshape(-1, g, 3)
+        coef = ridge_regression(x[rest], r[rest], ridge).reshape(-1, g, 3)
         trial = replace(garment, correction=DrapeCorrection(coef=coef, shape_limit=limit, stature_squared=quad))
         for i in held:
             for steps in relax_choices:
                 fitted = fit_garment(trial, bodies[i], relax_steps=steps)
                 errors[steps].append(float(np.median(np.linalg.norm(fitted.points - targets[i], axis=1))))
     best = min(relax_choices, key=lambda steps: (np.median(errors[steps]), steps))
-    coef = _ridge_coefficients(x, r, ridge)
+    coef = ridge_regression(x, r, ridge)
     left = np.linalg.norm((r - x @ coef).reshape(n, g, 3), axis=2)
     log.info("%s: correction from %d drapes, %s, ridge %g (validation median %s mm), %d relax steps (%s mm)",
              garment.info.id, n, "with β₀²" if quad else "linear", ridge,
