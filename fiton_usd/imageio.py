@@ -12,11 +12,12 @@ from pathlib import Path
 import numpy as np
 
 from ._atomic import atomic_path
+from ._version import __version__
 from .errors import FitonError, InputError, ShapeError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["write_image", "read_image", "srgb_to_linear", "linear_to_srgb"]
+__all__ = ["write_image", "image_kind", "read_image", "srgb_to_linear", "linear_to_srgb"]
 
 
 def srgb_to_linear(x: np.ndarray) -> np.ndarray:
@@ -31,11 +32,33 @@ def linear_to_srgb(x: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.0031308, x * 12.92, 1.055 * x ** (1 / 2.4) - 0.055).astype(np.float32)
 
 
-def write_image(path: str | Path, pixels: np.ndarray, *, bits: int = 8) -> None:
+#: The ``Software`` tag of every image fiton writes: how the output policy tells its own images.
+SOFTWARE_TAG = f"fiton-usd {__version__}"
+
+
+def image_kind(path: str | Path) -> str | None:
+    """``"image"`` when ``path`` is an image fiton wrote (by its ``Software`` tag), else None."""
+    import OpenImageIO as oiio
+
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        oiio.geterror()  # clear it: not an image is an answer, not an error
+        return None
+    try:
+        software = inp.spec().get_string_attribute("Software")
+    finally:
+        inp.close()
+    return "image" if software.startswith("fiton-usd") else None
+
+
+def write_image(path: str | Path, pixels: np.ndarray, *, bits: int = 8, **policy) -> None:
     """Write ``pixels (H, W, C)`` to ``path``; the format follows the extension.
 
     Integer formats store ``pixels`` quantised to ``bits`` (8 or 16); ``.exr``
-    stores half floats as given.
+    stores half floats as given. The file is tagged ``Software: fiton-usd``.
+    ``policy`` (``force``, ``flag``, ...) checks the output policy of
+    :mod:`fiton_usd._atomic` for a user-named file (kind ``"image"``); without
+    it nothing is checked (a file inside a folder being written).
     """
     import OpenImageIO as oiio
 
@@ -58,7 +81,10 @@ def write_image(path: str | Path, pixels: np.ndarray, *, bits: int = 8) -> None:
         spec.alpha_channel = 3
     if not exr:
         spec.attribute("oiio:ColorSpace", "sRGB")
-    with atomic_path(path) as tmp:
+    spec.attribute("Software", SOFTWARE_TAG)
+    if policy:
+        policy = {"kind": "image", "recognise": image_kind, **policy}
+    with atomic_path(path, **policy) as tmp:
         out = oiio.ImageOutput.create(str(tmp))
         if out is None or not out.open(str(tmp), spec):
             raise FitonError(f"cannot write image {str(path)!r}: {oiio.geterror()}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,8 @@ from fiton_usd.errors import InputError
 from fiton_usd.garments import ClothMesh, Fabric, Garment, GarmentInfo
 from fiton_usd.imageio import write_image
 from fiton_usd.usd.garment import get_garment, list_garments, read_garment, write_garment
+
+CATALOG = Path(__file__).resolve().parents[1] / "catalog"
 from fiton_usd.usd.validate import validate_stage
 
 
@@ -191,7 +194,9 @@ def test_fiton_garment_build_writes_what_the_builder_returns(tmp_path, monkeypat
     import fiton_usd.garments.build as build
 
     pattern = tmp_path / "tee.json"
-    pattern.write_text("{}")
+    data = json.loads((CATALOG / "tshirt" / "tshirt.pattern.json").read_text())
+    data["info"]["id"] = "tee"  # a real pattern (the command reads its id first), another id
+    pattern.write_text(json.dumps(data))
     calls = []
 
     def fake_build(path, *, resolution_cm=None):
@@ -201,4 +206,9 @@ def test_fiton_garment_build_writes_what_the_builder_returns(tmp_path, monkeypat
     monkeypatch.setattr(build, "build_garment", fake_build)
     assert main(["garment", "build", str(pattern), "--resolution", "2", "--catalog", str(tmp_path / "cat")]) == 0
     assert calls == [(pattern, 2.0)] and (tmp_path / "cat" / "tee" / "tee.usda").is_file()
+    # the id exists now: a rebuild needs --force, and is refused before the builder runs
+    assert main(["garment", "build", str(pattern), "--catalog", str(tmp_path / "cat")]) == 2
+    assert "--force" in capsys.readouterr().err and len(calls) == 1
+    assert main(["garment", "build", str(pattern), "--catalog", str(tmp_path / "cat"), "--force"]) == 0
+    assert len(calls) == 2
     assert main(["garment", "build", str(tmp_path / "missing.json")]) == 2

@@ -145,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
                           correction_validation_error_mm=round(garment.correction.validation_error_mm, 2),
                           correction_relax_steps=garment.correction.relax_steps,
                           correction_ridge=garment.correction.ridge)
-        write_garment(garment, asset.parent)
+        write_garment(garment, asset.parent, force=True)  # retraining replaces the asset on purpose
         report["seconds"] = round(time.perf_counter() - started, 1)
         print(json.dumps(report), flush=True)
     return 0

@@ -134,3 +134,10 @@ def resolve_phenotype(model, raw: dict[str, str]) -> dict[str, float]:
     if height_m is not None:
         values = model.phenotype_for_height(height_m, values)
     return values
+
+
+def add_force(p: argparse.ArgumentParser, what: str = "the output") -> None:
+    """``--force``: replace what is at the output path even when fiton did not write it."""
+    p.add_argument("--force", action="store_true",
+                   help=f"replace {what} even when fiton did not write what is there (an output fiton wrote "
+                        "of the same kind is replaced without it; inputs never are)")

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from ..errors import InputError
-from ._args import float_list, key_values, phenotype_values, resolve_phenotype, subcommand
+from ._args import add_force, float_list, key_values, phenotype_values, resolve_phenotype, subcommand
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +35,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="accept neck loops whose sizes differ by more than 30 %% (the head is scaled)")
     p.add_argument("--name", required=True, help="asset name: the default prim and NAME.usda")
     p.add_argument("--out", help="asset folder (default: avatars/NAME/)")
+    add_force(p, "the --out folder")
     p.add_argument("--skin-tone", type=float_list, metavar="R,G,B", default=None,
                    help="sRGB skin tone of the texture, each in [0, 1] (default: a medium tone)")
     p.add_argument("--texture-size", type=int, default=1024, help="skin texture size in pixels")
@@ -46,7 +47,9 @@ def run(args: argparse.Namespace) -> int:
     from ..assemble import assemble_avatar, body_avatar
     from ..assemble.texture import DEFAULT_SKIN_TONE
     from ..models import BodyModel, load
+    from .._atomic import check_output_folder
     from ..usd import write_avatar
+    from ..usd.outputs import avatar_folder_kind
 
     model = load(args.model)
     if not isinstance(model, BodyModel):
@@ -58,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
     if not 16 <= args.texture_size <= 8192:
         raise InputError(f"--texture-size {args.texture_size}: give 16 to 8192 pixels")
     out = Path(args.out) if args.out else Path("avatars") / args.name
+    check_output_folder(out, "avatar", force=args.force, recognise=avatar_folder_kind)  # before any work
     t0 = time.perf_counter()
     if args.head is None:
         if args.head_identity is not None or args.expression is not None:
@@ -74,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
                                  identity=args.head_identity, expression=args.expression, align=args.align,
                                  allow_scale=args.allow_scale, skin_tone=tone, texture_size=args.texture_size,
                                  seed=args.seed)
-    root = write_avatar(avatar, out)
+    root = write_avatar(avatar, out, force=args.force)
     skin = avatar.parts[0]  # the skin: the body's, or the stitched body and head
     height = float(skin.points[:, 1].max() - skin.points[:, 1].min())
     print(f"wrote {root} ({len(skin.points)} points, {len(avatar.joint_names)} joints, "

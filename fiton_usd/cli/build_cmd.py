@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 from ..errors import InputError
-from ._args import add_observation_inputs, subcommand
+from ._args import add_force, add_observation_inputs, subcommand
 
 log = logging.getLogger(__name__)
 
@@ -79,6 +79,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subcommand(sub, "build", HELP)
     p.add_argument("photo", metavar="PHOTO", help="a photo of one standing person, facing the camera")
     p.add_argument("--out", required=True, help="asset folder (NAME/ → NAME.usda)")
+    add_force(p, "the --out folder")
     p.add_argument("--name", help="asset name (default: the folder's name)")
     p.add_argument("--height", type=_height, metavar="1.72m", help="the person's known height")
     p.add_argument("--distance", type=_distance, metavar="3.2m",
@@ -93,7 +94,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .._atomic import atomic_write_text
+    from .._atomic import atomic_write_text, check_output_folder
     from ..assemble import Clip, assemble_avatar, body_avatar
     from ..capture import observe
     from ..capture.keypoints import BODY_25
@@ -104,9 +105,12 @@ def run(args: argparse.Namespace) -> int:
     from ..render.camera import Camera
     from ..render.raster import silhouette
     from ..usd import write_avatar
+    from ..usd.outputs import avatar_folder_kind
 
     out = Path(args.out)
     name = args.name or out.name
+    inputs = [args.photo, args.keypoints, args.mask]
+    check_output_folder(out, "avatar", force=args.force, inputs=inputs, recognise=avatar_folder_kind)  # first
     timings = {}
     t0 = time.perf_counter()
     model = load(args.model)
@@ -199,7 +203,7 @@ def run(args: argparse.Namespace) -> int:
         write_image(folder / "overlay.png", overlay)
         atomic_write_text(folder / "fit.json", json.dumps(report, indent=2) + "\n")
 
-    write_avatar(avatar, out, extra=extra)
+    write_avatar(avatar, out, extra=extra, force=args.force, inputs=inputs)
     for w in report["warnings"]:
         print(f"warning: {w}")
     print(f"wrote {root}, fit.json, overlay.png: median keypoint error "

@@ -9,7 +9,7 @@ import math
 from pathlib import Path
 
 from ..errors import InputError
-from ._args import image_size, subcommand
+from ._args import add_force, image_size, subcommand
 
 log = logging.getLogger(__name__)
 
@@ -27,24 +27,31 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--size", type=image_size, default=(384, 512), metavar="WxH", help="size of each image")
     p.add_argument("--spp", type=int, default=16, help="samples per pixel (denoised)")
     p.add_argument("--out", required=True, help="output folder")
+    add_force(p, "the --out folder")
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .._atomic import atomic_directory
+    from .._atomic import atomic_directory, check_output_folder
     from ..capture import observe
     from ..capture.masks import mask_iou
+    from ..geometry import weld_by_position
     from ..imageio import srgb_to_linear, write_image
     from ..render._mitsuba import load_mitsuba
     from ..render.camera import Camera, frame_bounds
     from ..render.compare import load_other_mesh, mesh_figures, pifu_to_world
     from ..render.raster import silhouette
-    from ..render.render import contact_sheet, denoise, prepare_stage, render_frames
+    from ..render.render import contact_sheet, denoise, render_frames
     from ..render.scene import RenderMesh, SurfaceMaterial, mitsuba_scene, read_stage
     from ..usd.avatar import vertex_normals
+    from ..usd.stage import prepare_stage
 
+    out = Path(args.out)
+    policy = {"kind": "comparison", "force": args.force,
+              "inputs": [args.avatar, args.other, args.photo, args.mask]}
+    check_output_folder(out, **policy)  # before any work
     stage_path = Path(args.avatar)
     report = stage_path.parent / "fit.json"
     if not report.is_file():
@@ -78,8 +85,8 @@ def run(args: argparse.Namespace) -> int:
         for m in meshes:
             sil |= silhouette(m.points, m.triangles.astype(np.int64), photo_cam)
         if label == "fiton":  # render meshes are split at UV seams: weld them back for the topology figures
-            welded, inverse = np.unique(skin.points, axis=0, return_inverse=True)
-            health = mesh_figures(welded, inverse.ravel()[skin.triangles.astype(np.int64)])
+            welded, welded_faces, _ = weld_by_position(skin.points, skin.triangles.astype(np.int64))
+            health = mesh_figures(welded, welded_faces)
         else:
             health = mesh_figures(placed, faces)
         figures[label] = {"silhouette_iou": None if obs_mask is None else mask_iou(sil, obs_mask), **health}
@@ -101,8 +108,7 @@ def run(args: argparse.Namespace) -> int:
 
             frames.append(linear_to_srgb(denoise(rgba[..., :3], albedo, normal) + (1 - rgba[..., 3:4]) * 0.2))
         rows[label] = frames
-    out = Path(args.out)
-    with atomic_directory(out) as tmp:
+    with atomic_directory(out, **policy) as tmp:
         pairs = [np.concatenate([a, b], axis=1) for a, b in zip(rows["fiton"], rows["other"], strict=True)]
         for k, pair in enumerate(pairs):
             write_image(tmp / f"compare_{k:04d}.png", pair)

@@ -7,7 +7,7 @@ import json
 import logging
 from pathlib import Path
 
-from ._args import add_observation_inputs, subcommand
+from ._args import add_force, add_observation_inputs, subcommand
 
 log = logging.getLogger(__name__)
 
@@ -19,20 +19,23 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("photo", metavar="PHOTO", help="JPEG, PNG, TIFF or EXR photo")
     add_observation_inputs(p)
     p.add_argument("--out", required=True, help="folder for keypoints.json, mask.png, face.json, overlay.png")
+    add_force(p, "the --out folder")
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .._atomic import atomic_directory
+    from .._atomic import atomic_directory, check_output_folder
     from ..capture import observe
     from ..capture.overlay import draw_overlay
     from ..imageio import write_image
 
-    obs = observe(args.photo, keypoints=args.keypoints, mask=args.mask, person=args.person)
     out = Path(args.out)
-    with atomic_directory(out) as tmp:
+    policy = {"kind": "detection", "force": args.force, "inputs": [args.photo, args.keypoints, args.mask]}
+    check_output_folder(out, **policy)  # before any work
+    obs = observe(args.photo, keypoints=args.keypoints, mask=args.mask, person=args.person)
+    with atomic_directory(out, **policy) as tmp:
         people = {"version": 1.3, "people": [{"pose_keypoints_2d": obs.keypoints.ravel().round(3).tolist()}]}
         (tmp / "keypoints.json").write_text(json.dumps(people) + "\n")
         if obs.mask is not None:

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from ..errors import InputError
-from ._args import subcommand
+from ._args import add_force, subcommand
 
 log = logging.getLogger(__name__)
 
@@ -29,6 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--method", default="surface", help=f"fitting method: {', '.join(METHODS)}")
     p.add_argument("--catalog", help="catalogue folder (default: $FITON_CATALOG or the repository's catalog/)")
     p.add_argument("--name", help="the look's root prim (default: the --out file's stem)")
+    add_force(p, "the --out file")
     return p
 
 
@@ -44,12 +45,16 @@ def _garment_ids(text: str) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     from ..usd.garment import get_garment
+    from .._atomic import check_output_file
     from ..usd.look import read_body, write_look
+    from ..usd.outputs import layer_kind
 
     if args.method not in METHODS:
         raise InputError(f"--method {args.method!r}: choose one of {', '.join(METHODS)}")
     avatar = Path(args.avatar)
     ids = _garment_ids(args.garments)
+    out = Path(args.out) if args.out else Path("looks") / f"{avatar.stem}.usda"
+    check_output_file(out, "look", force=args.force, inputs=[avatar], recognise=layer_kind)  # before any work
     body = read_body(avatar)  # not an avatar: exit 2 before any garment is fitted
     loaded = {gid: get_garment(gid, args.catalog) for gid in ids}
     by_slot: dict[str, str] = {}
@@ -78,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         inside = fit.figures.get("inside_share", float("nan"))
         print(f"{gid:16s} slot {garment.info.slot:6s} layer {garment.info.layer}  {args.method:10s} "
               f"{len(fit.points):6d} points  under {len(fitted) - 1}  {seconds:.2f} s  {100 * inside:.2f} % inside")
-    out = Path(args.out) if args.out else Path("looks") / f"{avatar.stem}.usda"
-    path = write_look(avatar, fitted, out, name=args.name, assets={g: p for g, (_, p) in loaded.items()})
+    path = write_look(avatar, fitted, out, name=args.name, assets={g: p for g, (_, p) in loaded.items()},
+                      force=args.force)
     print(f"wrote {path} ({len(fitted)} garments; switch them with --variant SLOT=ID or in usdview)")
     return 0

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from ..errors import InputError
-from ._args import subcommand
+from ._args import add_force, subcommand
 
 log = logging.getLogger(__name__)
 
@@ -29,6 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     build.add_argument("--resolution", type=float, metavar="CM",
                        help="target triangle edge length in cm (default: the pattern's)")
     build.add_argument("--catalog", help="catalogue folder (default: $FITON_CATALOG or the repository's catalog/)")
+    add_force(build, "an existing garment of the id, and what it learned from drapes")
 
     imp = subcommand(actions, "import", "import a garment mesh (OBJ, PLY, glTF, …) as a catalogue asset")
     imp.add_argument("mesh", metavar="MESH", help="the mesh file")
@@ -41,6 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     imp.add_argument("--layer", type=int, default=0, help="stacking order, 0 next to the skin")
     imp.add_argument("--out", help="asset folder (default: CATALOG/ID/)")
     imp.add_argument("--catalog", help="catalogue folder (default: $FITON_CATALOG or the repository's catalog/)")
+    add_force(imp, "an existing garment of the id, and what it learned from drapes")
 
     lst = subcommand(actions, "list", "list the garments of the catalogue")
     lst.add_argument("--catalog", help="catalogue folder (default: $FITON_CATALOG or the repository's catalog/)")
@@ -62,33 +64,37 @@ def _report(path: Path, garment, seconds: float) -> None:
 
 def _build(args) -> int:
     from ..garments.build import build_garment
-    from ..usd.garment import write_garment
+    from ..garments.pattern import load_pattern
+    from ..usd.garment import check_garment_output, write_garment
 
     pattern = Path(args.pattern)
     if not pattern.is_file():
         raise InputError(f"pattern {str(pattern)!r} does not exist")
     if args.resolution is not None and not 0.2 <= args.resolution <= 20.0:
         raise InputError(f"--resolution {args.resolution}: give 0.2 to 20 cm")
+    garment_id = load_pattern(pattern).info.id
+    check_garment_output(_out_dir(args, garment_id), garment_id, force=args.force)  # before the drape
     t0 = time.perf_counter()
     garment = build_garment(pattern, resolution_cm=args.resolution)
-    path = write_garment(garment, _out_dir(args, garment.info.id))
+    path = write_garment(garment, _out_dir(args, garment.info.id), force=args.force)
     _report(path, garment, time.perf_counter() - t0)
     return 0
 
 
 def _import(args) -> int:
     from ..garments.importer import import_garment
-    from ..usd.garment import write_garment
+    from ..usd.garment import check_garment_output, write_garment
 
     mesh = Path(args.mesh)
     if not mesh.is_file():
         raise InputError(f"mesh {str(mesh)!r} does not exist")
     if args.layer < 0:
         raise InputError(f"--layer {args.layer}: give 0 (next to the skin) or more")
+    check_garment_output(_out_dir(args, args.id), args.id, force=args.force)  # before the import
     t0 = time.perf_counter()
     garment, report = import_garment(mesh, garment_id=args.id, category=args.category, slot=args.slot,
                                      layer=args.layer, units=args.units, up=args.up)
-    path = write_garment(garment, _out_dir(args, garment.info.id))
+    path = write_garment(garment, _out_dir(args, garment.info.id), force=args.force)
     _report(path, garment, time.perf_counter() - t0)
     for key, value in (report or {}).items():
         print(f"  {key}: {json.dumps(value, default=str) if isinstance(value, dict | list) else value}")

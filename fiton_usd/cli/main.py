@@ -72,6 +72,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"fiton {args.command}: interrupted; no partial output was kept", file=sys.stderr)
         return 1
+    except OSError as exc:
+        # the file system said no (permissions, a full disk, a path of the wrong kind): the path and the fix
+        from .._atomic import write_error
+
+        error = write_error(exc, exc.filename or "", "read or write")
+        print(f"fiton {args.command}: error: {error}", file=sys.stderr)
+        return error.exit_code
     except Exception as exc:
         if args.verbose >= 2:
             raise

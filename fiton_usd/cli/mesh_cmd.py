@@ -8,7 +8,7 @@ import logging
 import numpy as np
 
 from ..errors import InputError
-from ._args import float_list, key_values, phenotype_values, resolve_phenotype, subcommand
+from ._args import add_force, float_list, key_values, phenotype_values, resolve_phenotype, subcommand
 
 log = logging.getLogger(__name__)
 
@@ -26,6 +26,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--expression", type=key_values, metavar="NAME=VALUE,…",
                    help="expression units of a head model, e.g. jawOpen=0.4")
     p.add_argument("--out", required=True, help="output file (.obj or .ply)")
+    add_force(p, "the --out file")
     return p
 
 
@@ -58,9 +59,9 @@ def run(args: argparse.Namespace) -> int:
         for k, v in args.expression.items():
             expression[names.index(k)] = v
     out = model.forward(shape=shape, expression=expression)
-    comment = f"fiton-usd {model.name}, metres, Y up, facing +Z\nlicence: {model.licence}"
+    comment = f"{model.name}, metres, Y up, facing +Z\nlicence: {model.licence}"
     write_mesh(args.out, out.vertices, model.polygons, uv=model.uv,
-               face_uv_indices=model.face_uv_indices, comment=comment)
+               face_uv_indices=model.face_uv_indices, comment=comment, force=args.force, flag="--out")
     height = float(np.ptp(out.vertices[:, 1]))
     print(f"wrote {args.out}: {model.num_vertices} vertices, {len(model.polygons)} faces, "
           f"height {height:.3f} m")

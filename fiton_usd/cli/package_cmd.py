@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
-from ._args import subcommand, variant_selection
+from ._args import add_force, subcommand, variant_selection
 
 log = logging.getLogger(__name__)
 
@@ -20,13 +20,15 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="ARKit's packager: flattens the stage, baking in one selection of each variant set")
     p.add_argument("--variant", type=variant_selection, action="append", default=[], metavar="SET=VALUE",
                    help="with --arkit: the variant to bake in (repeatable)")
+    add_force(p, "the --usdz file")
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     from ..usd.package import package_usdz
 
-    findings = package_usdz(args.stage, args.usdz, arkit=args.arkit, variants=dict(args.variant))
+    findings = package_usdz(args.stage, args.usdz, arkit=args.arkit, variants=dict(args.variant),
+                            force=args.force)
     for f in findings:
         print(f)
     errors = [f for f in findings if f.severity == "error"]

@@ -7,7 +7,7 @@ import logging
 import sys
 
 from ..errors import InputError
-from ._args import image_size, subcommand, variant_selection
+from ._args import add_force, image_size, subcommand, variant_selection
 
 log = logging.getLogger(__name__)
 
@@ -35,7 +35,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--transparent", action="store_true", help="no floor or backdrop: RGBA PNGs")
     p.add_argument("--focus", choices=("body", "head"), default="body", help="what fills the frame")
     p.add_argument("--fov", type=float, default=28.0, help="horizontal field of view, degrees")
-    p.add_argument("--out", default="renders", help="output folder")
+    p.add_argument("--out", default="renders", help="output folder (frames are added; other files stay)")
+    add_force(p, "frame files of the same name")
     return p
 
 
@@ -64,12 +65,12 @@ def run(args: argparse.Namespace) -> int:
     if args.all_variants:
         if args.turntable:
             raise InputError("--all-variants renders stills; drop --turntable (or render one outfit with --variant)")
-        results, sheet = render_outfits(args.stage, args.out, options, progress=_progress)
+        results, sheet = render_outfits(args.stage, args.out, options, progress=_progress, force=args.force)
         for label, result in results:
             print(f"wrote {result.frames[0]}  ({label})")
         print(f"wrote {sheet} ({len(results)} outfits)")
         return 0
-    result = render_stage(args.stage, args.out, options, progress=_progress)
+    result = render_stage(args.stage, args.out, options, progress=_progress, force=args.force)
     for f in result.frames[:3]:
         print(f"wrote {f}")
     if len(result.frames) > 3:

@@ -14,11 +14,25 @@ from pathlib import Path
 import numpy as np
 
 from .._atomic import atomic_write_bytes
+from .._version import __version__
 from ..errors import InputError, ShapeError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["write_obj", "write_ply", "write_mesh", "MESH_WRITERS"]
+__all__ = ["write_obj", "write_ply", "write_mesh", "mesh_kind", "MESH_WRITERS"]
+
+#: The first comment of every mesh file fiton writes: how the output policy tells its own meshes.
+MESH_TAG = f"fiton-usd {__version__}"
+
+#: The header bytes :func:`mesh_kind` reads.
+_HEADER_BYTES = 512
+
+
+def mesh_kind(path: str | Path) -> str | None:
+    """``"mesh"`` when ``path`` is an OBJ or PLY fiton wrote (by its header comment), else None."""
+    with open(path, "rb") as f:
+        head = f.read(_HEADER_BYTES)
+    return "mesh" if head.startswith(b"# fiton-usd") or b"\ncomment fiton-usd" in head else None
 
 
 def _check(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -41,15 +55,18 @@ def write_obj(
     uv: np.ndarray | None = None,
     face_uv_indices: np.ndarray | None = None,
     comment: str = "",
+    **policy,
 ) -> None:
     """Write ``vertices (V, 3)`` (metres) and ``faces (F, k)`` as OBJ.
 
     ``uv (T, 2)`` with ``face_uv_indices (F, k)`` become ``vt`` lines and
-    ``f v/vt`` corners, so face-varying texture coordinates survive.
+    ``f v/vt`` corners, so face-varying texture coordinates survive. The first
+    line is the ``# fiton-usd VERSION`` tag, then ``comment``. ``policy``
+    (``force``, ``flag``, ...) checks the output policy (kind ``"mesh"``).
     """
     vertices, faces = _check(vertices, faces)
     buf = io.StringIO()
-    for line in comment.splitlines():
+    for line in [MESH_TAG, *comment.splitlines()]:
         buf.write(f"# {line}\n")
     np.savetxt(buf, vertices, fmt="v %.6f %.6f %.6f")
     k = faces.shape[1]
@@ -59,17 +76,19 @@ def write_obj(
         np.savetxt(buf, corners, fmt="f " + " ".join(["%d/%d"] * k))
     else:
         np.savetxt(buf, faces + 1, fmt="f " + " ".join(["%d"] * k))
-    atomic_write_bytes(path, buf.getvalue().encode())
+    atomic_write_bytes(path, buf.getvalue().encode(), **_policy(policy))
 
 
 def write_ply(path: str | Path, vertices: np.ndarray, faces: np.ndarray, *,
               vertex_normals: np.ndarray | None = None, vertex_uv: np.ndarray | None = None,
-              **_: object) -> None:
+              comment: str = "", uv: object = None, face_uv_indices: object = None, **policy) -> None:
     """Write ``vertices (V, 3)`` and ``faces (F, k)`` as binary little-endian PLY.
 
     Optional ``vertex_normals (V, 3)`` and ``vertex_uv (V, 2)`` (USD convention, v
     up) become ``nx ny nz`` and ``u v`` properties (face-varying ``uv`` of OBJ
-    writers is ignored: PLY has no face-varying attributes).
+    writers is ignored: PLY has no face-varying attributes). The header's first
+    comment is the ``fiton-usd VERSION`` tag, then ``comment``. ``policy``
+    (``force``, ``flag``, ...) checks the output policy (kind ``"mesh"``).
     """
     vertices, faces = _check(vertices, faces)
     k = faces.shape[1]
@@ -86,7 +105,8 @@ def write_ply(path: str | Path, vertices: np.ndarray, faces: np.ndarray, *,
         raise ShapeError("normals and uv must have one row per vertex")
     header = (
         "ply\nformat binary_little_endian 1.0\n"
-        f"element vertex {len(vertices)}\n"
+        + "".join(f"comment {line}\n" for line in [MESH_TAG, *comment.splitlines()])
+        + f"element vertex {len(vertices)}\n"
         + "".join(f"property float {name}\n" for name, _ in fields)
         + f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n"
     )
@@ -94,7 +114,12 @@ def write_ply(path: str | Path, vertices: np.ndarray, faces: np.ndarray, *,
     packed = np.empty(len(faces), dtype=face_dtype)
     packed["n"] = k
     packed["idx"] = faces
-    atomic_write_bytes(path, header.encode() + data.tobytes() + packed.tobytes())
+    atomic_write_bytes(path, header.encode() + data.tobytes() + packed.tobytes(), **_policy(policy))
+
+
+def _policy(policy: dict) -> dict:
+    """The keywords of :func:`~fiton_usd._atomic.atomic_path` for a mesh named by the user."""
+    return {"kind": "mesh", "recognise": mesh_kind, **policy} if policy else {}
 
 
 MESH_WRITERS: dict[str, Callable[..., None]] = {".obj": write_obj, ".ply": write_ply}

@@ -26,7 +26,7 @@ from .scene import mitsuba_scene, read_stage, scene_bounds
 
 log = logging.getLogger(__name__)
 
-__all__ = ["RenderOptions", "RenderResult", "render_stage", "prepare_stage", "render_frames",
+__all__ = ["RenderOptions", "RenderResult", "render_stage", "render_frames",
            "contact_sheet", "denoise", "outfits", "outfit_label", "render_outfits", "MAX_OUTFITS"]
 
 #: Framings: the fraction of the figure's height, from the top, that fills the frame.
@@ -85,52 +85,6 @@ class RenderResult:
     alpha: list[np.ndarray]
 
 
-def prepare_stage(path: str | Path, *, clip: str | None = None, variants: Mapping[str, str] | None = None,
-                  mute: tuple[str, ...] = ()):
-    """Open ``path``, mute the build steps ``mute``, select ``clip`` and ``variants`` (session layer).
-
-    ``mute`` takes step names (``stitch``, ``materials``, …) or layer paths.
-
-    Raises:
-        InputError: the stage does not open, or a variant set, variant or clip
-            does not exist (the message lists the valid names).
-    """
-    from pxr import Usd
-
-    from ..usd.validate import open_stage
-
-    stage = open_stage(path)
-    if mute:
-        layers = {Path(layer.realPath).stem: layer for layer in stage.GetLayerStack(includeSessionLayers=False)}
-        for step in mute:
-            layer = layers.get(step) or next((v for v in layers.values() if v.realPath == str(Path(step).resolve())),
-                                             None)
-            if layer is None or layer == stage.GetRootLayer():
-                raise InputError(f"--mute {step!r}: no such build layer; layers: "
-                                 f"{', '.join(k for k in layers if layers[k] != stage.GetRootLayer())}")
-            stage.MuteLayer(layer.identifier)
-    root = stage.GetDefaultPrim()
-    if not root:
-        raise InputError(f"{path}: the stage has no defaultPrim; set it to the asset's root prim")
-    selections = dict(variants or {})
-    if clip is not None:
-        selections["clip"] = clip
-    with Usd.EditContext(stage, stage.GetSessionLayer()):
-        sets = root.GetVariantSets()
-        for name, value in selections.items():
-            if not sets.HasVariantSet(name):
-                label = "clip" if name == "clip" else f"variant set {name!r}"
-                raise InputError(f"<{root.GetPath()}> has no {label}; variant sets: "
-                                 f"{', '.join(sets.GetNames()) or 'none'}")
-            vset = sets.GetVariantSet(name)
-            if value not in vset.GetVariantNames():
-                label = "clip" if name == "clip" else f"variant {name}={value!r}"
-                raise InputError(f"<{root.GetPath()}>: no {label} {value!r}; valid: "
-                                 f"{', '.join(vset.GetVariantNames())}")
-            vset.SetVariantSelection(value)
-    return stage
-
-
 def denoise(rgb: np.ndarray, albedo: np.ndarray, normal: np.ndarray) -> np.ndarray:
     """Intel Open Image Denoise (CPU) with albedo and normal guides; HDR in, HDR out."""
     try:
@@ -179,18 +133,56 @@ def contact_sheet(images: list[np.ndarray], columns: int | None = None) -> np.nd
     return sheet
 
 
+def claim_frames(out_dir: str | Path, files: list[Path], *, force: bool = False) -> Path:
+    """Check the output policy for render ``files`` in ``out_dir`` before any is rendered.
+
+    Frames are added to the folder; other files there stay. A file of the same
+    name is replaced when it is an image fiton wrote, anything else only with
+    ``force`` (:mod:`fiton_usd._atomic`).
+
+    Raises:
+        OutputConflictError: ``out_dir`` is a file, or a file would replace one fiton did not write.
+    """
+    from .._atomic import check_collection_folder, check_output_file
+    from ..imageio import image_kind
+
+    out_dir = check_collection_folder(out_dir, force=force)
+    for f in files:
+        check_output_file(f, "image", force=force, recognise=image_kind)
+    return out_dir
+
+
+def _frame_files(out_dir: Path, name: str, options: RenderOptions) -> tuple[list[Path], list[Path], Path | None]:
+    """The PNG frames, EXR frames and contact sheet :func:`render_stage` writes."""
+    n = max(1, options.turntable)
+    stems = [name] if n == 1 else [f"{name}_{k:04d}" for k in range(n)]
+    pngs = [out_dir / f"{stem}.png" for stem in stems]
+    exrs = [out_dir / f"{stem}.exr" for stem in stems] if options.exr else []
+    return pngs, exrs, (out_dir / f"{name}_sheet.png" if n > 1 else None)
+
+
 def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions | None = None, *,
                  progress: Callable[[int, int, float], None] | None = None,
-                 name: str | None = None) -> RenderResult:
+                 name: str | None = None, force: bool = False) -> RenderResult:
     """Render the stage at ``path`` into ``out_dir`` (see the module docstring).
 
     Files: ``NAME_####.png`` per frame (``NAME.png`` for a still), ``.exr`` with
-    ``exr``, and ``NAME_sheet.png`` for a turntable; each written atomically.
+    ``exr``, and ``NAME_sheet.png`` for a turntable; each written atomically, by
+    the output policy (:func:`claim_frames`, checked before rendering; ``force``
+    replaces files fiton did not write).
+
+    Raises:
+        OutputConflictError: the output policy refuses a file (nothing is rendered).
     """
+    from ..usd.stage import prepare_stage
     from ._mitsuba import load_mitsuba
 
     options = options or RenderOptions()
     options.check()
+    out_dir = Path(out_dir)
+    name = name or Path(path).stem
+    pngs, exr_files, sheet_file = _frame_files(out_dir, name, options)
+    claim_frames(out_dir, [*pngs, *exr_files, *([sheet_file] if sheet_file else [])], force=force)
     stage = prepare_stage(path, clip=options.clip, variants=options.variants, mute=tuple(options.mute))
     if options.time is not None:
         frame_time = float(options.time)
@@ -217,9 +209,6 @@ def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions |
     n = max(1, options.turntable)
     centre = 0.5 * (view_lo + hi_view)
     cameras = [camera.orbit(2 * math.pi * k / n, centre) for k in range(n)]
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    name = name or Path(path).stem
     frames, exrs, seconds, alphas, shown = [], [], [], [], []
     backdrop = _backdrop(options.height, options.width, options.backdrop)
     for k, (rgba, albedo, normal, sec) in enumerate(
@@ -227,9 +216,8 @@ def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions |
         rgb, alpha = rgba[..., :3], rgba[..., 3:4]
         if options.denoise:
             rgb = denoise(rgb, albedo, normal)
-        stem = name if n == 1 else f"{name}_{k:04d}"
         if options.exr:
-            exr = out_dir / f"{stem}.exr"
+            exr = exr_files[k]
             write_image(exr, np.concatenate([rgb, alpha], axis=-1))
             exrs.append(exr)
         if options.transparent:
@@ -238,15 +226,14 @@ def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions |
             picture = np.concatenate([linear_to_srgb(straight), alpha], axis=-1)
         else:
             picture = linear_to_srgb(rgb + (1.0 - alpha) * backdrop)
-        png = out_dir / f"{stem}.png"
+        png = pngs[k]
         write_image(png, picture)
         frames.append(png)
         shown.append(picture[..., :3])
         seconds.append(sec)
         alphas.append(alpha[..., 0])
-    sheet = None
-    if n > 1:
-        sheet = out_dir / f"{name}_sheet.png"
+    sheet = sheet_file
+    if sheet is not None:
         write_image(sheet, contact_sheet(shown))
     return RenderResult(frames, exrs, sheet, seconds, camera, frame_time, alphas)
 
@@ -307,16 +294,19 @@ def outfits(variants: Mapping[str, list[str]], default: Mapping[str, str] | None
 
 def render_outfits(path: str | Path, out_dir: str | Path, options: RenderOptions | None = None, *,
                    progress: Callable[[int, int, float], None] | None = None,
-                   limit: int = MAX_OUTFITS) -> tuple[list[tuple[str, RenderResult]], Path]:
+                   limit: int = MAX_OUTFITS, force: bool = False) -> tuple[list[tuple[str, RenderResult]], Path]:
     """One still per outfit of the look at ``path`` (see :func:`outfits`) and a contact sheet.
 
     Files: ``NAME_<label>.png`` per outfit (labels from :func:`outfit_label`) and
     ``NAME_outfits_sheet.png``. ``options.variants`` still selects other sets (``clip``).
+    All are checked by the output policy (:func:`claim_frames`) before the first render.
 
     Raises:
         InputError: the stage has no garment slot variant sets (it is not a look).
+        OutputConflictError: the output policy refuses a file.
     """
     from ..usd.look import look_variants
+    from ..usd.stage import prepare_stage
 
     options = options or RenderOptions()
     stage = prepare_stage(path, clip=options.clip, variants=options.variants, mute=tuple(options.mute))
@@ -327,13 +317,18 @@ def render_outfits(path: str | Path, out_dir: str | Path, options: RenderOptions
     root = stage.GetDefaultPrim()
     default = {s: root.GetVariantSet(s).GetVariantSelection() or "none" for s in variants}
     name = Path(path).stem
+    chosen = outfits(variants, default, limit=limit)
+    still = dataclasses.replace(options, turntable=0)
+    planned = [f for sel in chosen for group in _frame_files(Path(out_dir), f"{name}_{outfit_label(sel)}", still)[:2]
+               for f in group]
+    claim_frames(out_dir, [*planned, Path(out_dir) / f"{name}_outfits_sheet.png"], force=force)
     results = []
-    for selection in outfits(variants, default, limit=limit):
+    for selection in chosen:
         label = outfit_label(selection)
         outfit_options = dataclasses.replace(options, variants={**dict(options.variants), **selection},
                                              turntable=0)
         results.append((label, render_stage(path, out_dir, outfit_options, progress=progress,
-                                            name=f"{name}_{label}")))
+                                            name=f"{name}_{label}", force=force)))
         log.info("rendered outfit %s", label)
     from ..imageio import read_image
 

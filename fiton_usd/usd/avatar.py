@@ -5,8 +5,12 @@ The asset folder ``OUT/`` holds::
     NAME.usda        root layer: stage metadata, default prim, build record;
                      sublayers the build steps, strongest first
     materials.usda   step "materials": UsdPreviewSurface looks and bindings
-    body.usda        step "body": the prims, skeleton, skinned meshes, clips
+    body.usdc        step "body": the prims, skeleton, skinned meshes, clips
     textures/*.png   8-bit sRGB textures (OpenImageIO)
+
+Layers holding heavy arrays or time samples (geometry, skinning, clips: the
+steps in :data:`CRATE_STEPS`) are crate files (``.usdc``), which USD reads far
+faster than text; the root layer and the small steps stay readable ``.usda``.
 
 and the stage it composes to::
 
@@ -20,7 +24,8 @@ and the stage it composes to::
         Garments              Xform, kind group: garment components go here (later steps)
 
 Muting a step's layer shows the stage before that step. Same avatar → the same
-bytes in every file.
+bytes in every file (text and crate). ``primvars:st`` is indexed face-varying:
+each distinct UV value once, only the values the faces use.
 """
 
 from __future__ import annotations
@@ -39,12 +44,18 @@ from ..assemble import Avatar, MeshPart
 from ..errors import InputError
 from ..imageio import write_image
 from ._schemas import AVATAR_API
+from .outputs import avatar_folder_kind
 
 log = logging.getLogger(__name__)
 
-__all__ = ["write_avatar", "joint_paths", "vertex_normals", "vt_dictionary", "TIME_CODES_PER_SECOND"]
+__all__ = ["write_avatar", "joint_paths", "vertex_normals", "vt_dictionary", "TIME_CODES_PER_SECOND",
+           "CRATE_STEPS", "step_layer_name", "compact_indexed"]
 
 TIME_CODES_PER_SECOND = 24.0
+#: Build steps whose layers hold heavy arrays or time samples, written as crate files:
+#: USD's ASCII performance rule (Omniverse Asset Validator) asks for crate above 64
+#: array elements or 4 time samples. The other steps (materials, align) stay .usda.
+CRATE_STEPS = frozenset({"body", "cut", "stitch", "rig"})
 #: Material settings of the looks, UsdPreviewSurface inputs.
 _MATERIALS = {
     "Skin": {"roughness": 0.5, "ior": 1.4},  # skin's F0 is about 0.028
@@ -71,6 +82,34 @@ def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
             np.add.at(normals, idx, n)
     length = np.linalg.norm(normals, axis=1, keepdims=True)
     return (normals / np.where(length > 0, length, 1.0)).astype(np.float32)
+
+
+def step_layer_name(step: str) -> str:
+    """The file name of build step ``step``'s layer: ``body.usdc`` (crate) or ``materials.usda`` (text)."""
+    return f"{step}.usdc" if step in CRATE_STEPS else f"{step}.usda"
+
+
+def compact_indexed(values: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """An indexed primvar's values reduced to the distinct values its indices use.
+
+    Args:
+        values: ``(N, C)`` the primvar's values (e.g. ``st``, UV units).
+        indices: ``(...)`` int, indices into ``values`` (e.g. one per face corner).
+
+    Returns:
+        ``(M, C) float32`` values, each distinct value once, in order of first use
+        (``-0.0`` counts as ``0.0``), and ``(K,) int32`` indices into them (``indices``
+        flattened): the same flattened primvar, no unreferenced or repeated values.
+    """
+    flat = np.asarray(indices, dtype=np.int64).ravel()
+    used = np.asarray(values, dtype=np.float32)[flat] + np.float32(0.0)  # -0.0 + 0.0 = +0.0
+    used = np.ascontiguousarray(used.reshape(len(flat), -1))
+    keys = used.view(np.dtype((np.void, used.dtype.itemsize * used.shape[1]))).ravel()
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")  # distinct values in order of first use
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return used[first[order]], rank[np.ravel(inverse)].astype(np.int32)
 
 
 def vt_dictionary(value):
@@ -134,8 +173,9 @@ def _author_geometry(stage: Usd.Stage, path: Sdf.Path, part: MeshPart) -> None:
     mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]))
     st = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(
         "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying)
-    st.Set(Vt.Vec2fArray.FromNumpy(part.uv.astype(np.float32)))
-    st.SetIndices(Vt.IntArray.FromNumpy(part.face_uv_indices.astype(np.int32).ravel()))
+    uv, uv_indices = compact_indexed(part.uv, part.face_uv_indices)
+    st.Set(Vt.Vec2fArray.FromNumpy(uv))
+    st.SetIndices(Vt.IntArray.FromNumpy(uv_indices))
     for subset_name, (faces, _material) in part.subsets.items():
         UsdGeom.Subset.CreateGeomSubset(mesh, subset_name, UsdGeom.Tokens.face,
                                         Vt.IntArray.FromNumpy(np.asarray(faces, dtype=np.int32)),
@@ -304,35 +344,41 @@ def _write_materials_layer(path: Path, avatar: Avatar, texture_files: dict[str, 
     return figures
 
 
-def write_avatar(avatar: Avatar, out_dir: str | Path, *, extra=None) -> Path:
+def write_avatar(avatar: Avatar, out_dir: str | Path, *, extra=None, force: bool = False,
+                 inputs=()) -> Path:
     """Write ``avatar`` as an asset folder (see the module docstring); return the root layer.
 
-    The folder is written atomically: a failure leaves an existing ``out_dir``
-    untouched and no partial one. ``extra(folder)``, if given, writes further
-    files (a fit report, an overlay) into the folder before it is committed.
+    The folder is written atomically and by the output policy of
+    :mod:`fiton_usd._atomic`: it replaces an avatar fiton wrote, anything else
+    only with ``force``, never a folder holding one of ``inputs``; a failure
+    leaves an existing ``out_dir`` untouched and no partial one.
+    ``extra(folder)``, if given, writes further files (a fit report, an
+    overlay) into the folder before it is committed.
+
+    Raises:
+        OutputConflictError: ``out_dir`` holds something the policy does not let it replace.
     """
     out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(f"--out {str(out_dir)!r} exists and is not a folder; give a folder path")
-    with atomic_directory(out_dir) as tmp:
+    with atomic_directory(out_dir, kind="avatar", force=force, inputs=inputs,
+                          recognise=avatar_folder_kind) as tmp:
         texture_files = {}
         for material, image in sorted(avatar.textures.items()):
             rel = f"./textures/{material.lower()}.png"
             write_image(tmp / rel, image)
             texture_files[material] = rel
-        steps = {"materials": _write_materials_layer(tmp / "materials.usda", avatar, texture_files)}
+        steps = {"materials": _write_materials_layer(tmp / step_layer_name("materials"), avatar, texture_files)}
         if avatar.head is not None:
             from .head_steps import HEAD_STEPS, write_head_steps
 
-            _write_body_layer(tmp / "body.usda", avatar.head.body)
+            _write_body_layer(tmp / step_layer_name("body"), avatar.head.body)
             head_figures = write_head_steps(tmp, avatar)
             steps.update({step: head_figures[step] for step in HEAD_STEPS})
             steps["body"] = {}
         else:
-            steps["body"] = _write_body_layer(tmp / "body.usda", avatar)
+            steps["body"] = _write_body_layer(tmp / step_layer_name("body"), avatar)
         stage = Usd.Stage.CreateNew(str(tmp / f"{avatar.name}.usda"))
         root_layer = stage.GetRootLayer()
-        root_layer.subLayerPaths = [f"./{step}.usda" for step in steps]  # strongest first
+        root_layer.subLayerPaths = [f"./{step_layer_name(step)}" for step in steps]  # strongest first
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(stage, 1.0)
         stage.SetTimeCodesPerSecond(TIME_CODES_PER_SECOND)

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, Vt
 
-from .._atomic import atomic_path, atomic_write_text
+from .._atomic import OutputConflictError, atomic_path, atomic_write_text, check_collection_folder
 from ..errors import InputError
 from ..garments._types import CATEGORIES, SLOTS, ClothMesh, DrapeCorrection, Fabric, Garment, GarmentInfo
 from ._schemas import GARMENT_API
@@ -39,7 +39,7 @@ from .avatar import vertex_normals, vt_dictionary
 
 log = logging.getLogger(__name__)
 
-__all__ = ["write_garment", "read_garment", "read_garment_info", "list_garments", "get_garment",
+__all__ = ["write_garment", "check_garment_output", "trained_data", "read_garment", "read_garment_info", "list_garments", "get_garment",
            "catalog_dir", "garment_asset_path", "CATALOG_ENV"]
 
 #: Environment variable overriding the catalogue folder.
@@ -177,24 +177,79 @@ def garment_asset_path(out_dir: str | Path, garment_id: str) -> Path:
     return Path(out_dir) / f"{garment_id}.usda"
 
 
-def write_garment(garment: Garment, out_dir: str | Path) -> Path:
+def trained_data(path: str | Path) -> list[str]:
+    """What the garment asset at ``path`` learned from drapes, in words (empty: nothing trained).
+
+    Raises:
+        InputError: ``path`` is not a readable garment asset.
+    """
+    garment = read_garment(path)
+    learned = []
+    c = garment.correction
+    if c is not None:
+        learned.append(f"the surface fit's drape correction (trained on {c.bodies} drapes, cross-validated "
+                       f"error {c.validation_error_mm:.1f} mm)")
+    if garment.regression:
+        bodies = garment.regression.get("bodies")
+        learned.append(f"the regression (trained on {bodies} drapes)" if bodies else "the regression")
+    return learned
+
+
+def check_garment_output(out_dir: str | Path, garment_id: str, *, force: bool = False) -> Path:
+    """Check that a garment ``garment_id`` may be written into ``out_dir`` (the catalogue's protection).
+
+    A garment asset that exists is replaced only with ``force``: rebuilding or
+    importing onto an id loses what it learned from drapes (the error says
+    what). Other files in the folder (the pattern, textures) are kept.
+
+    Returns:
+        the asset path that :func:`write_garment` writes.
+
+    Raises:
+        OutputConflictError: the asset exists and ``force`` is not given, or ``out_dir`` is a file.
+    """
+    out_dir = check_collection_folder(out_dir, force=force)
+    target = garment_asset_path(out_dir, garment_id)
+    if force or not (target.exists() or target.is_symlink()):
+        return target
+    if target.is_dir():
+        raise OutputConflictError(f"{str(target)!r} is a folder, where garment {garment_id!r} writes its asset; "
+                                  "nothing was touched. Give another --out, or add --force to replace it")
+    try:
+        learned = trained_data(target)
+    except InputError:
+        raise OutputConflictError(
+            f"{str(target)!r} exists and is not a fiton garment asset; nothing was touched. Give another --id "
+            "or --out, or add --force to replace it") from None
+    lost = ("; it holds " + " and ".join(learned) + ", which this garment does not keep (retrain with "
+            "tools/train_garments.py after)") if learned else ""
+    raise OutputConflictError(
+        f"garment {garment_id!r} already exists at {str(target)!r}{lost}; nothing was touched. Give another "
+        "--id, or add --force to replace it")
+
+
+def write_garment(garment: Garment, out_dir: str | Path, *, force: bool = False) -> Path:
     """Write ``garment`` as ``out_dir/<id>.usda`` (see the module docstring); return its path.
 
     The file (and a texture copied beside it) is written atomically: a failure leaves
-    what was there before.
+    what was there before. An existing asset of that id is replaced only with
+    ``force`` (:func:`check_garment_output`).
 
     Args:
         garment: the catalogue garment; ``mesh.points`` ``(V, 3)`` metres, Y up.
         out_dir: the asset folder (created).
+        force: replace an existing asset of the id (and what it learned).
 
     Raises:
         InputError: invalid id, category, slot or layer, malformed mesh, or a missing texture.
+        OutputConflictError: the asset exists and ``force`` is not given.
     """
     _check_garment(garment)
     info = garment.info
     out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(f"--out {str(out_dir)!r} exists and is not a folder; give a folder path")
+    check_garment_output(out_dir, info.id, force=force)
+    if out_dir.exists() and not out_dir.is_dir():  # --force onto a file: the folder replaces it
+        out_dir.unlink()
     out_dir.mkdir(parents=True, exist_ok=True)
     texture_rel = None
     if info.texture:

@@ -40,11 +40,12 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
-from .._atomic import atomic_write_text
+from .._atomic import atomic_write_text, check_output_file
 from ..errors import InputError
 from ..garments._types import SLOTS, BodySurface, FittedGarment
 from ._schemas import AVATAR_API
 from .avatar import vertex_normals
+from .outputs import layer_kind
 
 log = logging.getLogger(__name__)
 
@@ -258,7 +259,8 @@ def look_variants(stage: Usd.Stage) -> dict[str, list[str]]:
 
 def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarment]] | Iterable[FittedGarment],
                out_path: str | Path, *, name: str | None = None,
-               assets: Mapping[str, str | Path] | None = None, catalog: str | Path | None = None) -> Path:
+               assets: Mapping[str, str | Path] | None = None, catalog: str | Path | None = None,
+               force: bool = False) -> Path:
     """Write the look stage ``out_path`` (see the module docstring) and return it.
 
     Args:
@@ -268,15 +270,20 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
         name: root prim name (default: the file's stem).
         assets: garment id → catalogue asset file; ids not given are looked up in ``catalog``
             (see :func:`~fiton_usd.usd.garment.catalog_dir`).
+        force: replace whatever is at ``out_path`` (by the output policy of
+            :mod:`fiton_usd._atomic`, a look fiton wrote is replaced without it).
 
     Raises:
         InputError: not an avatar, a garment of the wrong slot, a duplicate id, a garment not
             in the catalogue, or fitted data that do not match the garment's mesh.
+        OutputConflictError: ``out_path`` holds something the policy does not let it replace.
     """
     from .garment import get_garment
     from .validate import open_stage
 
     avatar_path, out_path = Path(avatar_path), Path(out_path)
+    policy = {"kind": "look", "force": force, "inputs": [avatar_path], "recognise": layer_kind}
+    check_output_file(out_path, **policy)
     name = name or out_path.stem
     if not Sdf.Path.IsValidIdentifier(name):
         raise InputError(f"look name {name!r} is not a valid USD prim name; use letters, digits and _")
@@ -331,7 +338,7 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
 
     layer.customLayerData = vt_dictionary({"fiton": {"step": "look", "avatar": _relative(avatar_path, out_dir),
                                                      "garments": figures}})
-    atomic_write_text(out_path, layer.ExportToString())
+    atomic_write_text(out_path, layer.ExportToString(), **policy)
     log.info("wrote look %s with %d garments to %s", name, len(figures), out_path)
     return out_path
 

@@ -9,8 +9,9 @@ from pathlib import Path
 
 from pxr import Sdf, Usd, UsdUtils, UsdValidation
 
-from .._atomic import atomic_path
+from .._atomic import atomic_path, check_output_file
 from ..errors import FitonError, InputError
+from .outputs import usdz_kind
 from .validate import Finding, check_asset_paths, open_stage
 
 log = logging.getLogger(__name__)
@@ -52,23 +53,29 @@ def _selection_layer(stage_path: Path, root: str, selections: Mapping[str, str],
 
 
 def package_usdz(stage_path: str | Path, out: str | Path, *, arkit: bool = False,
-                 variants: Mapping[str, str] | None = None) -> list[Finding]:
+                 variants: Mapping[str, str] | None = None, force: bool = False) -> list[Finding]:
     """Write ``out`` (.usdz) from ``stage_path``; return the usdz validators' findings.
 
     The default packager keeps variant sets (outfits, clips). ``arkit`` uses
     ARKit's packager, which flattens the stage: the current selections, or
     ``variants``, are baked in and the variant sets are gone.
 
+    ``out`` follows the output policy (:mod:`fiton_usd._atomic`): a package
+    fiton wrote is replaced, anything else only with ``force``.
+
     Raises:
         InputError: the stage does not open, a texture is missing, or a variant
             does not exist (the message lists the valid ones).
+        OutputConflictError: ``out`` holds something the policy does not let it replace.
         FitonError: packaging failed; nothing is written.
     """
-    from ..render.render import prepare_stage
+    from .stage import prepare_stage
 
     stage_path, out = Path(stage_path), Path(out)
     if out.suffix.lower() != ".usdz":
         raise InputError(f"--usdz {str(out)!r}: the package name must end in .usdz")
+    policy = {"kind": "usdz", "force": force, "flag": "--usdz", "inputs": [stage_path], "recognise": usdz_kind}
+    check_output_file(out, **policy)
     stage = open_stage(stage_path)
     missing = check_asset_paths(stage, None)
     if missing:
@@ -77,7 +84,7 @@ def package_usdz(stage_path: str | Path, out: str | Path, *, arkit: bool = False
         raise InputError("--variant selects what --arkit bakes in; the default package keeps every variant")
     if variants:
         prepare_stage(stage_path, variants=variants)  # checks names, listing the valid ones
-    with tempfile.TemporaryDirectory() as scratch, atomic_path(out, suffix=".usdz") as tmp:
+    with tempfile.TemporaryDirectory() as scratch, atomic_path(out, suffix=".usdz", **policy) as tmp:
         if arkit:
             source = _selection_layer(stage_path, str(stage.GetDefaultPrim().GetPath()), variants or {},
                                       Path(scratch))

@@ -1,0 +1,69 @@
+"""How the output policy tells fiton's own USD outputs: by the root layer's ``customLayerData``.
+
+Every root layer fiton writes carries a ``fiton`` dictionary: an avatar's its
+build record (``steps``), a look's ``step = "look"``, a garment asset's
+``garment`` id. These recognisers read only that (the layer, not the stage),
+so telling an output costs one layer read and composes nothing.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from pxr import Sdf, Tf
+
+log = logging.getLogger(__name__)
+
+__all__ = ["layer_kind", "usdz_kind", "avatar_folder_kind"]
+
+#: Extensions of USD layers fiton may have written.
+_LAYER_SUFFIXES = (".usda", ".usdc", ".usd")
+
+
+def _fiton_record(path: Path) -> dict | None:
+    try:
+        layer = Sdf.Layer.OpenAsAnonymous(str(path))
+    except Tf.ErrorException:
+        return None
+    if layer is None:
+        return None
+    record = dict(layer.customLayerData or {}).get("fiton")
+    return dict(record) if record is not None and hasattr(record, "keys") else None
+
+
+def layer_kind(path: str | Path) -> str | None:
+    """The kind of fiton output the layer file ``path`` is: ``"look"``, ``"avatar"``, ``"garment"`` or None."""
+    path = Path(path)
+    if path.suffix.lower() not in _LAYER_SUFFIXES or not path.is_file():
+        return None
+    record = _fiton_record(path)
+    if record is None:
+        return None
+    if record.get("step") == "look":
+        return "look"
+    if "steps" in record:
+        return "avatar"
+    if "garment" in record:
+        return "garment"
+    return None
+
+
+def usdz_kind(path: str | Path) -> str | None:
+    """``"usdz"`` when ``path`` is a package fiton wrote (its root layer carries fiton's record), else None."""
+    path = Path(path)
+    if path.suffix.lower() != ".usdz" or not path.is_file():
+        return None
+    return "usdz" if _fiton_record(path) is not None else None
+
+
+def avatar_folder_kind(folder: str | Path) -> str | None:
+    """``"avatar"`` when ``folder`` is an avatar asset (a root layer with fiton's build record), else None.
+
+    Tells avatar folders written before folders carried fiton's marker file.
+    """
+    folder = Path(folder)
+    for layer in sorted(folder.glob("*.usd*")):
+        if layer_kind(layer) == "avatar":
+            return "avatar"
+    return None
