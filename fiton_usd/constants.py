@@ -30,3 +30,9 @@ MAKEHUMAN_AGE_ANCHORS = ((0.0, 1.0), (0.1875, 11.0), (0.5, 25.0), (1.0, 90.0))
 
 #: Adults, for the shape space: the PCA is learned from phenotypes of this age range.
 ADULT_AGE_YEARS = (18.0, 80.0)
+
+#: Vertices closer than this are one vertex when a mesh file is read (file units, metres for
+#: ours). OBJ stores positions as text with 6 decimals (fiton's writer, trimesh's and PIFu's
+#: ``%f``), so copies of a vertex split at a UV seam agree within one unit of the 6th decimal;
+#: the open body's and head's closest distinct vertices are 0.34 mm apart, 340 times more.
+WELD_TOLERANCE = 1e-6

@@ -1,4 +1,4 @@
-"""Mesh measurements over plain arrays: inside tests, heights and girths (metres)."""
+"""Mesh measurements over plain arrays: inside tests, heights and girths (metres), welding."""
 
 from __future__ import annotations
 
@@ -6,11 +6,12 @@ import logging
 
 import numpy as np
 
+from .constants import WELD_TOLERANCE
 from .errors import ShapeError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["winding_number", "height", "girth"]
+__all__ = ["winding_number", "height", "girth", "weld_by_position"]
 
 
 def winding_number(points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray,
@@ -103,3 +104,45 @@ def self_intersections(points: np.ndarray, triangles: np.ndarray, *, eps: float 
         shares = (tris[None, :, :, None] == ed[:, None, None, :]).any(axis=(2, 3))
         hits += int((crossing & ~shares).sum())
     return hits
+
+
+def weld_by_position(vertices: np.ndarray, faces: np.ndarray, *,
+                     tolerance: float = WELD_TOLERANCE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Merge vertices closer than ``tolerance``: one vertex per position, whatever the file split.
+
+    OBJ readers split a vertex wherever its texture coordinate or normal differs
+    (a UV seam), PLY readers do not; topology figures need the welded mesh.
+    Closeness is transitive (a chain of close vertices is one vertex); each
+    welded vertex keeps the position of its first copy, in first-copy order, so
+    a mesh without copies comes back unchanged.
+
+    Args:
+        vertices: ``(V, 3)`` positions; faces: ``(F, k)`` vertex indices.
+        tolerance: distance under which two vertices are one (file units).
+
+    Returns:
+        ``welded (W, 3)``, ``faces (F, k)`` over the welded vertices (a face whose
+        corners merged keeps its repeated index), and ``index_of (V,)``: the welded
+        vertex of each input vertex (for averaging colours or other attributes).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    vertices = np.asarray(vertices)
+    faces = np.asarray(faces)
+    if vertices.ndim != 2 or vertices.shape[1] != 3:
+        raise ShapeError(f"vertices must have shape (V, 3), got {vertices.shape}")
+    n = len(vertices)
+    pairs = cKDTree(vertices).query_pairs(r=float(tolerance), output_type="ndarray")
+    if not len(pairs):
+        return vertices, faces, np.arange(n)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    # number the groups by their first vertex, so the order follows the input
+    _, first, group = np.unique(labels, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    index_of = rank[group.ravel()]
+    return vertices[np.sort(first)], index_of[faces], index_of

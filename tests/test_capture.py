@@ -180,8 +180,8 @@ def rendered_person(open_body, tmp_path_factory):
     result = render_stage(root, folder / "r", RenderOptions(width=384, height=512, spp=16, denoise=True,
                                                             clip="apose"))
     from fiton_usd.render.raster import silhouette
-    from fiton_usd.render.render import prepare_stage
     from fiton_usd.render.scene import read_stage
+    from fiton_usd.usd.stage import prepare_stage
 
     truth = np.zeros((512, 384), bool)
     for m in read_stage(prepare_stage(root, clip="apose"), result.time):

@@ -167,7 +167,7 @@ def test_avatar_command_stitches_a_head(tmp_path, capsys):
 
 
 def test_each_head_step_is_a_layer_and_muting_one_shows_the_stage_before_it(stage_path):
-    from fiton_usd.render.render import prepare_stage
+    from fiton_usd.usd.stage import prepare_stage
 
     stage = Usd.Stage.Open(str(stage_path))
     steps = [s for s in stage.GetRootLayer().customLayerData["fiton"]["steps"]]
@@ -230,7 +230,7 @@ def test_official_layouts_and_mixed_pairs_assemble(body_spec, head_spec, open_bo
     assert [f for f in validate_stage(stage) if f.severity == "error"] == []
     assert "jaw" in avatar.joint_names
     # muting the stitch shows the cut body and the placed head
-    from fiton_usd.render.render import prepare_stage
+    from fiton_usd.usd.stage import prepare_stage
 
     before = prepare_stage(root, mute=("stitch",))
     assert before.GetPrimAtPath("/Mix/Character/Body/Head/Skin").IsActive()

@@ -10,9 +10,9 @@ from fiton_usd.cli.main import main
 from fiton_usd.imageio import read_image, write_image
 from fiton_usd.render import RenderOptions, render_stage
 from fiton_usd.render.raster import silhouette
-from fiton_usd.render.render import prepare_stage
 from fiton_usd.render.scene import read_stage
 from fiton_usd.usd import write_avatar
+from fiton_usd.usd.stage import prepare_stage
 
 
 @pytest.fixture(scope="module")

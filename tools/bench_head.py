@@ -35,9 +35,10 @@ from fiton_usd.assemble.colour import delta_e2000, srgb_to_lab  # noqa: E402
 from fiton_usd.imageio import linear_to_srgb  # noqa: E402
 from fiton_usd.render._mitsuba import load_mitsuba  # noqa: E402
 from fiton_usd.render.camera import frame_bounds  # noqa: E402
-from fiton_usd.render.render import prepare_stage, render_frames  # noqa: E402
+from fiton_usd.render.render import render_frames  # noqa: E402
 from fiton_usd.render.scene import mitsuba_scene, read_stage  # noqa: E402
 from fiton_usd.usd import write_avatar  # noqa: E402
+from fiton_usd.usd.stage import prepare_stage  # noqa: E402
 
 
 def seam_points(avatar) -> np.ndarray:

@@ -31,9 +31,10 @@ from fiton_usd import models  # noqa: E402
 from fiton_usd.assemble import body_avatar  # noqa: E402
 from fiton_usd.render._mitsuba import load_mitsuba  # noqa: E402
 from fiton_usd.render.camera import frame_bounds  # noqa: E402
-from fiton_usd.render.render import denoise, prepare_stage  # noqa: E402
+from fiton_usd.render.render import denoise  # noqa: E402
 from fiton_usd.render.scene import mitsuba_scene, read_stage, scene_bounds, write_ply_meshes  # noqa: E402
 from fiton_usd.usd import write_avatar  # noqa: E402
+from fiton_usd.usd.stage import prepare_stage  # noqa: E402
 
 
 def timed(fn, repeat: int) -> tuple[float, object]:

@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from ..usd.validate import open_stage
 
     if args.variant:
-        from ..render.render import prepare_stage  # opens and selects in the session layer; no renderer
+        from ..usd.stage import prepare_stage  # opens and selects in the session layer
 
         stage = prepare_stage(args.stage, variants=dict(args.variant))
     else:

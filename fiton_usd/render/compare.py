@@ -24,8 +24,21 @@ __all__ = ["load_other_mesh", "pifu_to_world", "mesh_figures"]
 
 
 def load_other_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Vertices ``(V, 3)``, triangles ``(F, 3)`` and vertex colours ``(V, 3)`` sRGB (or None) of a mesh file."""
+    """Vertices ``(V, 3)``, triangles ``(F, 3)`` and vertex colours ``(V, 3)`` sRGB (or None) of a mesh file.
+
+    The mesh reads the same whatever the file type: vertices are welded by
+    position (:func:`~fiton_usd.geometry.weld_by_position`, within
+    ``WELD_TOLERANCE``), undoing the OBJ reader's split at UV seams; a welded
+    vertex's colour is the mean of its copies' colours (texture coordinates are
+    not read: the mesh is drawn with its vertex colours). Triangles whose
+    corners merged are dropped.
+
+    Raises:
+        InputError: the file is missing, unreadable or has no faces.
+    """
     import trimesh
+
+    from ..geometry import weld_by_position
 
     path = Path(path)
     if not path.is_file():
@@ -40,7 +53,20 @@ def load_other_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarra
     vc = getattr(mesh.visual, "vertex_colors", None)
     if getattr(mesh.visual, "kind", None) == "vertex" and vc is not None and len(vc) == len(mesh.vertices):
         colors = np.asarray(vc, dtype=np.float64)[:, :3] / 255.0
-    return np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64), colors
+    vertices, faces, index_of = weld_by_position(np.asarray(mesh.vertices, np.float64),
+                                                 np.asarray(mesh.faces, np.int64))
+    if colors is not None:
+        sums = np.zeros((len(vertices), 3))
+        np.add.at(sums, index_of, colors)
+        colors = sums / np.bincount(index_of, minlength=len(vertices))[:, None]
+    collapsed = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
+    if collapsed.any():
+        log.info("%s: %d triangles collapsed when welding; dropped", path, int(collapsed.sum()))
+        faces = faces[~collapsed]
+        if not len(faces):
+            raise InputError(f"mesh {str(path)!r} has no faces once its vertices are welded")
+    log.info("%s: %d vertices welded to %d", path, len(mesh.vertices), len(vertices))
+    return vertices, faces, colors
 
 
 def pifu_to_world(vertices: np.ndarray, camera: dict, depth: float) -> np.ndarray:

@@ -183,11 +183,33 @@ def read_stage(stage, time=None) -> list[RenderMesh]:
     return meshes
 
 
+def _bitmap(mi, resolved_path: str) -> dict:
+    """A bitmap texture of a resolved asset path.
+
+    A file on disk is opened by Mitsuba by name; a file inside a usdz
+    (``Ada.usdz[textures/skin.png]``), which Mitsuba cannot open, is read through
+    USD's asset resolver and decoded from its bytes, the same decoder either way.
+    """
+    from ..usd.stage import in_package, read_asset
+
+    if not in_package(resolved_path):
+        return {"type": "bitmap", "filename": resolved_path}
+    data = read_asset(resolved_path)
+    stream = mi.MemoryStream(len(data))
+    stream.write(data)
+    stream.seek(0)
+    try:
+        bitmap = mi.Bitmap(stream)
+    except RuntimeError as exc:
+        raise InputError(f"texture {resolved_path!r}: cannot decode it ({exc})") from exc
+    return {"type": "bitmap", "bitmap": bitmap}
+
+
 def _bsdf(mi, material: SurfaceMaterial, cache: dict):
     if material.vertex_colors:
         base = {"type": "mesh_attribute", "name": "vertex_color"}
     elif material.diffuse_texture:
-        base = {"type": "bitmap", "filename": material.diffuse_texture}
+        base = _bitmap(mi, material.diffuse_texture)
     else:
         base = {"type": "rgb", "value": list(material.diffuse)}
     key = (material.diffuse_texture, material.diffuse, material.roughness, material.metallic,
