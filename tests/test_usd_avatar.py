@@ -130,7 +130,7 @@ def test_writing_twice_gives_identical_files(open_body, tmp_path):
     avatar = body_avatar(open_body, name="Same", texture_size=32)
     a = write_avatar(avatar, tmp_path / "a" / "Same")
     b = write_avatar(avatar, tmp_path / "b" / "Same")
-    for name in ("Same.usda", "body.usda", "materials.usda", "textures/skin.png", "textures/eyes.png"):
+    for name in ("Same.usda", "body.usdc", "materials.usda", "textures/skin.png", "textures/eyes.png"):
         assert (a.parent / name).read_bytes() == (b.parent / name).read_bytes(), name
 
 

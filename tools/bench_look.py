@@ -7,7 +7,12 @@ legs and a dress, weights copied from the nearest skin vertices, standing in for
 reading every garment mesh's points (what a viewer does next). Prints the median
 and worst in ms (target: median <= 50 ms), and the time to write the look.
 
-Usage: python tools/bench_look.py [--switches N] [--keep DIR]
+Then the catalogue's garment assets as ``fiton dress`` reads them: per garment its
+files' sizes and the median time to open and read it (``read_garment``: compose the
+stage, read points, triangles, UVs and the learned correction), and the median time
+to open the look and read every garment mesh's points.
+
+Usage: python tools/bench_look.py [--switches N] [--repeat N] [--catalog DIR] [--keep DIR]
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from fiton_usd import models  # noqa: E402
 from fiton_usd.assemble import body_avatar  # noqa: E402
 from fiton_usd.garments import ClothMesh, Fabric, FittedGarment, Garment, GarmentInfo  # noqa: E402
 from fiton_usd.usd import write_avatar  # noqa: E402
-from fiton_usd.usd.garment import write_garment  # noqa: E402
+from fiton_usd.usd.garment import catalog_dir, list_garments, read_garment, write_garment  # noqa: E402
 from fiton_usd.usd.look import read_body, write_look  # noqa: E402
 
 #: id → (slot, category, layer, y range, radius, around, along): tubes about the body's Y axis.
@@ -90,11 +95,54 @@ def bench_switch(look: Path, switches: int) -> np.ndarray:
     return 1000 * np.array(times)
 
 
+def median_ms(fn, repeat: int) -> float:
+    """Median wall time of ``fn()`` in ms over ``repeat`` calls (after one warm-up call)."""
+    fn()
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1000 * float(np.median(times))
+
+
+def open_and_read(path: Path) -> int:
+    """Open the stage at ``path`` afresh and read every mesh's points; return the point count."""
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(path))
+    total = sum(len(UsdGeom.Mesh(p).GetPointsAttr().Get() or []) for p in stage.Traverse() if p.IsA(UsdGeom.Mesh))
+    del stage  # its layers go with it: the next open reads the files again
+    return total
+
+
+def bench_catalog(catalog: Path, repeat: int) -> None:
+    """Print each catalogue garment's file sizes and median read time."""
+    infos = list_garments(catalog)
+    if not infos:
+        print(f"no garments in {catalog}")
+        return
+    reads = []
+    for info in infos:
+        folder = catalog / info.id
+        files = sorted(p for p in folder.glob(f"{info.id}.*") if p.suffix in (".usda", ".usdc"))
+        sizes = ", ".join(f"{p.name} {p.stat().st_size / 2**10:.0f} kB" for p in files)
+        ms = median_ms(lambda f=folder / f"{info.id}.usda": read_garment(f), repeat)
+        reads.append(ms)
+        print(f"garment {info.id:11s} read_garment median {ms:6.1f} ms   {sizes}")
+    total = sum(p.stat().st_size for p in catalog.glob("*/*.usd[ac]"))
+    print(f"catalogue: {len(infos)} garments, {total / 2**20:.1f} MB of layers, read_garment median of medians "
+          f"{np.median(reads):.1f} ms")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--switches", type=int, default=50, help="variant switches timed")
     parser.add_argument("--keep", help="write the avatar, catalogue and look here (default: a temporary folder)")
+    parser.add_argument("--repeat", type=int, default=7, help="timed opens per asset (the median is printed)")
+    parser.add_argument("--catalog", type=Path, default=None,
+                        help="catalogue whose assets' reads are timed (default: the repository's catalog/)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(args.keep or tmp)
@@ -104,6 +152,9 @@ def main(argv=None) -> int:
         print(f"look with {len(GARMENTS)} garments ({points} cloth points) written in {1000 * write_seconds:.0f} ms")
         print(f"variant switch + recompose + read points: median {np.median(ms):.1f} ms, worst {ms.max():.1f} ms "
               f"over {args.switches} switches (target <= 50 ms median)")
+        ms = median_ms(lambda: open_and_read(look), args.repeat)
+        print(f"look open + read every mesh's points: median {ms:.1f} ms")
+        bench_catalog(args.catalog or catalog_dir(), args.repeat)
         if args.keep:
             print(f"kept {look}")
     return 0

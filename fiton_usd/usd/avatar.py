@@ -44,7 +44,7 @@ from ..assemble import Avatar, MeshPart
 from ..errors import InputError
 from ..imageio import write_image
 from ._schemas import AVATAR_API
-from .outputs import avatar_folder_kind
+from .outputs import avatar_folder_kind, usd_write_errors
 
 log = logging.getLogger(__name__)
 
@@ -359,8 +359,8 @@ def write_avatar(avatar: Avatar, out_dir: str | Path, *, extra=None, force: bool
         OutputConflictError: ``out_dir`` holds something the policy does not let it replace.
     """
     out_dir = Path(out_dir)
-    with atomic_directory(out_dir, kind="avatar", force=force, inputs=inputs,
-                          recognise=avatar_folder_kind) as tmp:
+    with usd_write_errors(out_dir), atomic_directory(out_dir, kind="avatar", force=force, inputs=inputs,
+                                                     recognise=avatar_folder_kind) as tmp:
         texture_files = {}
         for material, image in sorted(avatar.textures.items()):
             rel = f"./textures/{material.lower()}.png"

@@ -1,13 +1,17 @@
-"""Garment assets (one ``.usda`` per catalogue garment) and the catalogue registry that lists them.
+"""Garment assets (``<id>.usda`` over ``<id>.data.usdc`` per catalogue garment) and the catalogue registry.
 
-An asset ``OUT/<id>.usda`` composes to::
+An asset is two layers: ``OUT/<id>.usda``, the root (readable text: stage metadata,
+the prim with its kind and FitOnGarmentAPI values, the material), sublayers
+``OUT/<id>.data.usdc``, a crate file with the heavy arrays (the ``Cloth`` mesh and
+its subsets, the learned correction). Together they compose to::
 
     /<id>               Xform, kind component, FitOnGarmentAPI (id, name, category, slot,
                         layerOrder, size, sourcePattern, template, fabric JSON, regression JSON,
                         the surface fit's learned correction and its JSON record)
       Cloth             Mesh: the drape on the template body in its rest pose, triangles,
-                        face-varying primvars:st (pattern metres, 1 UV unit = 1 m), vertex
-                        normals, doubleSided; GeomSubsets of family "panel" (one per pattern panel)
+                        indexed face-varying primvars:st (pattern metres, 1 UV unit = 1 m; each
+                        distinct value once), vertex normals, doubleSided; GeomSubsets of family
+                        "panel" (one per pattern panel)
       Looks/Fabric      UsdPreviewSurface (diffuseColor = the garment's colour, or its texture
                         through UsdUVTexture, copied next to the asset)
 
@@ -32,15 +36,15 @@ import numpy as np
 from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, Vt
 
 from .._atomic import OutputConflictError, atomic_path, atomic_write_text, check_collection_folder
-from ..errors import InputError
+from ..errors import InputError, RunFailedError
 from ..garments._types import CATEGORIES, SLOTS, ClothMesh, DrapeCorrection, Fabric, Garment, GarmentInfo
 from ._schemas import GARMENT_API
-from .avatar import vertex_normals, vt_dictionary
+from .avatar import compact_indexed, vertex_normals, vt_dictionary
 
 log = logging.getLogger(__name__)
 
 __all__ = ["write_garment", "check_garment_output", "trained_data", "read_garment", "read_garment_info", "list_garments", "get_garment",
-           "catalog_dir", "garment_asset_path", "CATALOG_ENV"]
+           "catalog_dir", "garment_asset_path", "garment_data_path", "CATALOG_ENV"]
 
 #: Environment variable overriding the catalogue folder.
 CATALOG_ENV = "FITON_CATALOG"
@@ -145,7 +149,10 @@ def _author_cloth(stage: Usd.Stage, path: Sdf.Path, mesh: ClothMesh, uv: np.ndar
     cloth.CreateExtentAttr(UsdGeom.Mesh.ComputeExtent(Vt.Vec3fArray.FromNumpy(points)))
     st = UsdGeom.PrimvarsAPI(cloth).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
                                                   UsdGeom.Tokens.faceVarying)
-    st.Set(Vt.Vec2fArray.FromNumpy(np.ascontiguousarray(uv.reshape(-1, 2), dtype=np.float32)))
+    corners = np.asarray(uv, dtype=np.float32).reshape(-1, 2)  # (3 F, 2): panels' corners share values
+    values, indices = compact_indexed(corners, np.arange(len(corners)))
+    st.Set(Vt.Vec2fArray.FromNumpy(values))
+    st.SetIndices(Vt.IntArray.FromNumpy(indices))
     face_panel = np.asarray(mesh.face_panel, dtype=np.int64)
     used_names: set[str] = set()
     for i, panel in enumerate(mesh.panel_names):
@@ -175,6 +182,11 @@ def _fabric_dict(fabric: Fabric) -> dict:
 def garment_asset_path(out_dir: str | Path, garment_id: str) -> Path:
     """Where :func:`write_garment` puts ``garment_id`` in ``out_dir``."""
     return Path(out_dir) / f"{garment_id}.usda"
+
+
+def garment_data_path(out_dir: str | Path, garment_id: str) -> Path:
+    """The crate layer beside :func:`garment_asset_path` that holds the garment's heavy arrays."""
+    return Path(out_dir) / f"{garment_id}.data.usdc"
 
 
 def trained_data(path: str | Path) -> list[str]:
@@ -264,7 +276,12 @@ def write_garment(garment: Garment, out_dir: str | Path, *, force: bool = False)
                 shutil.copyfile(source, tmp)
         texture_rel = f"./{target.name}"
 
-    stage = Usd.Stage.CreateInMemory()
+    # the root layer (text) sublayers the data layer (crate): arrays go to the data layer
+    data_path = garment_data_path(out_dir, info.id)
+    root_layer = Sdf.Layer.CreateAnonymous(f"{info.id}.usda")
+    data_layer = Sdf.Layer.CreateAnonymous(data_path.name)
+    root_layer.subLayerPaths = [data_layer.identifier]
+    stage = Usd.Stage.Open(root_layer)
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
     root_path = Sdf.Path(f"/{info.id}")
@@ -282,25 +299,35 @@ def write_garment(garment: Garment, out_dir: str | Path, *, force: bool = False)
     for key, value in values.items():
         prim.GetAttribute(f"fiton:garment:{key}").Set(value)
     if garment.correction is not None:
-        _author_correction(prim, garment.correction)
+        _author_correction(prim, garment.correction, data_layer)
     if garment.pattern:
         prim.GetAttribute("fiton:garment:sourcePattern").Set(Sdf.AssetPath(_relative(Path(garment.pattern), out_dir)))
-    cloth = _author_cloth(stage, root_path.AppendChild("Cloth"), garment.mesh, garment.uv, garment.resolution_cm)
+    with Usd.EditContext(stage, data_layer):
+        cloth = _author_cloth(stage, root_path.AppendChild("Cloth"), garment.mesh, garment.uv, garment.resolution_cm)
     material = _author_material(stage, root_path, info, texture_rel)
     UsdShade.MaterialBindingAPI.Apply(cloth.GetPrim()).Bind(material)
     extent = cloth.GetExtentAttr().Get()
     UsdGeom.ModelAPI(prim).SetExtentsHint(extent)
-    stage.GetRootLayer().customLayerData = vt_dictionary({"fiton": {"garment": info.id}})
+    root_layer.customLayerData = vt_dictionary({"fiton": {"garment": info.id}})
+    data_layer.customLayerData = vt_dictionary({"fiton": {"garmentData": info.id}})
+    del stage  # the sublayer path becomes the file's, relative to the root layer
+    root_layer.subLayerPaths = [f"./{data_path.name}"]
     path = garment_asset_path(out_dir, info.id)
-    atomic_write_text(path, stage.GetRootLayer().ExportToString())
+    with atomic_path(data_path) as tmp:
+        if not data_layer.Export(str(tmp)):
+            raise RunFailedError(f"USD could not write {str(data_path)!r}; nothing was replaced")
+    atomic_write_text(path, root_layer.ExportToString())
     log.info("wrote garment %s (%d points, %d triangles) to %s", info.id, len(garment.mesh.points),
              len(garment.mesh.triangles), path)
     return path
 
 
-def _author_correction(prim: Usd.Prim, correction: DrapeCorrection) -> None:
+def _author_correction(prim: Usd.Prim, correction: DrapeCorrection, data_layer: Sdf.Layer) -> None:
+    """The correction's coefficients (``(terms, V, 3)``, metres) into ``data_layer``, its record where edits go."""
     coef = np.round(np.asarray(correction.coef, dtype=np.float64) / _CORRECTION_QUANTUM) * _CORRECTION_QUANTUM
-    prim.GetAttribute("fiton:garment:correction").Set(Vt.Vec3fArray.FromNumpy(coef.reshape(-1, 3).astype(np.float32)))
+    with Usd.EditContext(prim.GetStage(), data_layer):
+        prim.GetAttribute("fiton:garment:correction").Set(
+            Vt.Vec3fArray.FromNumpy(coef.reshape(-1, 3).astype(np.float32)))
     limit = np.broadcast_to(np.asarray(correction.shape_limit, dtype=np.float64), (correction.shape_dims,))
     record = {"shapeDims": correction.shape_dims, "shapeLimit": [round(float(v), 6) for v in limit],
               "statureSquared": bool(correction.stature_squared),

@@ -1,15 +1,17 @@
 """The head steps of an avatar asset, one layer each: cut, align, stitch, rig.
 
-Over the body layer (the body with its own head), in build order:
+Over the body layer (the body with its own head), in build order (crate files
+but ``align.usda``, see :data:`~fiton_usd.usd.avatar.CRATE_STEPS`):
 
-- ``cut.usda``: the body's ``Skin`` keeps only the faces below its neck loop;
+- ``cut.usdc``: the body's ``Skin`` keeps only the faces below its neck loop,
+  and of its ``primvars:st`` only the values those faces use;
   its own eyes are deactivated; ``Head`` (an Xform holding the head model's
   ``Skin`` and ``Eyes``, as the model gives them) appears.
 - ``align.usda``: an ``xformOp:transform`` on ``Head`` places it on the neck;
   the method's figures ride along as the prim's ``customData``.
-- ``stitch.usda``: the merged ``Stitched`` mesh and the placed ``StitchedEyes``;
+- ``stitch.usdc``: the merged ``Stitched`` mesh and the placed ``StitchedEyes``;
   the separate body skin and head are deactivated.
-- ``rig.usda``: the skeleton gains the head's jaw and eye joints, the stitched
+- ``rig.usdc``: the skeleton gains the head's jaw and eye joints, the stitched
   meshes their skin weights and expression blend shapes, every clip the
   expression weights, and the seam-test clips ``head_turn`` and ``neck_bend``.
 
@@ -25,13 +27,21 @@ import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from ..assemble import Avatar
-from .avatar import _author_clip, _author_geometry, _author_skinning, _set_layer_metadata, author_skeleton
+from .avatar import (
+    _author_clip,
+    _author_geometry,
+    _author_skinning,
+    _set_layer_metadata,
+    author_skeleton,
+    compact_indexed,
+    step_layer_name,
+)
 
 log = logging.getLogger(__name__)
 
 __all__ = ["write_head_steps", "HEAD_STEPS"]
 
-#: The layers, strongest first, as the root layer sublayers them (above body.usda).
+#: The layers, strongest first, as the root layer sublayers them (above the body layer).
 HEAD_STEPS = ("rig", "stitch", "align", "cut")
 
 
@@ -63,7 +73,10 @@ def _cut(path: Path, avatar: Avatar) -> dict:
         mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(skin.faces[kept].astype(np.int32).ravel()))
         st = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
                                                      UsdGeom.Tokens.faceVarying)
-        st.SetIndices(Vt.IntArray.FromNumpy(skin.face_uv_indices[kept].astype(np.int32).ravel()))
+        # the values the kept faces use, and no others (the cut faces' UVs go with them)
+        uv, uv_indices = compact_indexed(skin.uv, skin.face_uv_indices[kept])
+        st.Set(Vt.Vec2fArray.FromNumpy(uv))
+        st.SetIndices(Vt.IntArray.FromNumpy(uv_indices))
     if any(p.name == "Eyes" for p in build.body.parts):  # the body's own eyes go with its head
         stage.OverridePrim(body.AppendChild("Eyes")).SetActive(False)
     UsdGeom.Xform.Define(stage, head)
@@ -130,6 +143,9 @@ def _rig(path: Path, avatar: Avatar) -> dict:
 
 
 def write_head_steps(folder: Path, avatar: Avatar) -> dict[str, dict]:
-    """Write ``cut``, ``align``, ``stitch`` and ``rig`` layers into ``folder``; their figures by step."""
+    """Write ``cut``, ``align``, ``stitch`` and ``rig`` layers into ``folder``; their figures by step.
+
+    File names by :func:`~fiton_usd.usd.avatar.step_layer_name` (``cut.usdc``, ``align.usda``, …).
+    """
     writers = {"cut": _cut, "align": _align, "stitch": _stitch, "rig": _rig}
-    return {step: writers[step](folder / f"{step}.usda", avatar) for step in reversed(HEAD_STEPS)}
+    return {step: writers[step](folder / step_layer_name(step), avatar) for step in reversed(HEAD_STEPS)}
