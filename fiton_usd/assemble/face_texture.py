@@ -20,6 +20,7 @@ shading, normalised so the face keeps its overall tone.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 
 import numpy as np
 
@@ -99,6 +100,7 @@ def _bilinear(image: np.ndarray, xy: np.ndarray) -> np.ndarray:
 
 def project_face_texture(photo: np.ndarray, points_cam: np.ndarray, triangles: np.ndarray, uv: np.ndarray,
                          face_uv: np.ndarray, k: np.ndarray, base: np.ndarray, *,
+                         visible: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
                          remove_lighting: bool = True, person_mask: np.ndarray | None = None
                          ) -> tuple[np.ndarray, float]:
     """Project ``photo (H, W, 3)`` onto a head seen at ``points_cam (V, 3)`` (OpenCV camera frame).
@@ -107,6 +109,9 @@ def project_face_texture(photo: np.ndarray, points_cam: np.ndarray, triangles: n
         triangles: ``(F, 3)`` head triangles; ``uv (T, 2)`` and ``face_uv (F, 3)`` their texture coordinates.
         k: ``(3, 3)`` camera intrinsics.
         base: ``(S, S, 3)`` the fill texture (skin of the face's tone), in the same UV layout.
+        visible: the ray cast, ``visible(points_cam, triangles, targets (N, 3)) -> (N,) bool``:
+            is each target seen from the camera centre past the mesh (the renderer's
+            ``fiton_usd.render.visibility.visible_from_camera``; passed in, so this stays array maths).
         remove_lighting: divide the photo's shading out (:func:`delight`).
         person_mask: ``(h, w) bool`` the person in the photo (any resolution); texels whose pixel
             falls off it, eroded by :data:`MASK_MARGIN_PX`, are not taken (the backdrop
@@ -114,7 +119,7 @@ def project_face_texture(photo: np.ndarray, points_cam: np.ndarray, triangles: n
 
     Returns:
         The texture ``(S, S, 3)`` and the fraction of the head's texels taken from the photo
-        (facing the camera and not hidden: ``fiton_usd.render.visibility.visible_from_camera``).
+        (facing the camera and not hidden: ``visible``).
     """
     size = base.shape[0]
     pts = np.asarray(points_cam, dtype=np.float64)
@@ -135,9 +140,7 @@ def project_face_texture(photo: np.ndarray, points_cam: np.ndarray, triangles: n
     image, mask = rasterize_uv(uv, face_uv, corner, size)
     texels = mask & (image[..., 2] > 0)
     if texels.any():
-        from ..render.visibility import visible_from_camera
-
-        seen = visible_from_camera(pts, triangles, image[texels][:, 3:6])
+        seen = np.asarray(visible(pts, triangles, image[texels][:, 3:6]), dtype=bool)
         if person_mask is not None:
             seen &= _on_person(person_mask, image[texels][:, :2], photo.shape[:2])
         texels[texels] = seen
@@ -155,7 +158,8 @@ def project_face_texture(photo: np.ndarray, points_cam: np.ndarray, triangles: n
 
 def photo_head_texture(head, identity: np.ndarray, expression: np.ndarray, world_rotation: np.ndarray,
                        head_position: np.ndarray, head_rest_joint: np.ndarray, camera: dict,
-                       photo: np.ndarray, *, size: int = 1024, seed: int = 0,
+                       photo: np.ndarray, *, visible: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+                       size: int = 1024, seed: int = 0,
                        person_mask: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
     """The head's texture from the photo, for a head placed as the face fit found it.
 
@@ -163,7 +167,8 @@ def photo_head_texture(head, identity: np.ndarray, expression: np.ndarray, world
     (``world = world_rotation (x − head_rest_joint) + head_position``) and seen
     through ``camera`` (OpenCV ``K``, ``R``, ``t``). The fill's skin tone is the
     dominant skin colour of the photo over the squarely seen face. ``person_mask``
-    (the detector's, any resolution) keeps the backdrop out of the head's rim.
+    (the detector's, any resolution) keeps the backdrop out of the head's rim; ``visible`` is
+    the ray cast :func:`project_face_texture` takes.
 
     Returns:
         ``(size, size, 3)`` sRGB texture and figures (tone, photo coverage).
@@ -197,5 +202,6 @@ def photo_head_texture(head, identity: np.ndarray, expression: np.ndarray, world
 
     tone = tuple(float(c) for c in (tone if tone is not None else DEFAULT_SKIN_TONE))
     base = skin_texture(size, tone=tone, seed=seed)
-    texture, coverage = project_face_texture(photo, cam, tris, head.uv, face_uv, k, base, person_mask=person_mask)
+    texture, coverage = project_face_texture(photo, cam, tris, head.uv, face_uv, k, base, visible=visible,
+                                             person_mask=person_mask)
     return texture, {"skinTone": list(tone), "photo_coverage": coverage}

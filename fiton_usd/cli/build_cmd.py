@@ -147,12 +147,13 @@ def run(args: argparse.Namespace) -> int:
         expression = head_texture = None
         if face_fit is not None:
             from ..assemble.face_texture import photo_head_texture
+            from ..render.visibility import visible_from_camera
 
             expression = {n: float(v) for n, v in zip(head.expression_names, face_fit.expression, strict=True)
                           if v > 0.02}
             head_texture, texture_figures = photo_head_texture(
                 head, face_fit.identity, face_fit.expression, *placement, fit.camera, obs.photo.pixels,
-                person_mask=obs.mask)
+                visible=visible_from_camera, person_mask=obs.mask)
             timings["texture"] = texture_figures
         avatar = assemble_avatar(model, head, name=name, shape=fit.shape, head_texture=head_texture,
                                  identity=None if face_fit is None else face_fit.identity, expression=expression)

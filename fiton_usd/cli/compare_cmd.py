@@ -20,6 +20,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subcommand(sub, "compare", HELP)
     p.add_argument("--avatar", required=True, metavar="STAGE", help="an avatar written by `fiton build` "
                    "(its fit.json gives the photo's camera)")
+    p.add_argument("--fit", metavar="FIT.json", help="the avatar's fit report (default: fit.json beside STAGE; "
+                   "give it for a usdz packaged elsewhere)")
     p.add_argument("--other", required=True, metavar="MESH", help="the other reconstruction (OBJ/PLY, PIFu frame)")
     p.add_argument("--photo", required=True, metavar="PHOTO", help="the photo both were made from")
     p.add_argument("--mask", metavar="FILE", help="the person mask (default: the detector's)")
@@ -53,9 +55,10 @@ def run(args: argparse.Namespace) -> int:
               "inputs": [args.avatar, args.other, args.photo, args.mask]}
     check_output_folder(out, **policy)  # before any work
     stage_path = Path(args.avatar)
-    report = stage_path.parent / "fit.json"
+    report = Path(args.fit) if args.fit else stage_path.parent / "fit.json"
     if not report.is_file():
-        raise InputError(f"{report} is missing: fiton compare needs an avatar written by `fiton build`")
+        raise InputError(f"{report} is missing: fiton compare needs an avatar written by `fiton build` "
+                         "(its fit.json beside the stage, or given with --fit)")
     fit = json.loads(report.read_text())
     camera = fit["camera"]
     stage = prepare_stage(stage_path)
