@@ -44,7 +44,7 @@ log = logging.getLogger(__name__)
 
 __all__ = [
     "MARKER", "OutputConflictError", "OutputWriteError",
-    "check_output_file", "check_output_folder", "check_collection_folder", "folder_kind",
+    "check_output_file", "check_output_folder", "check_collection_folder", "collection_folder", "folder_kind",
     "atomic_path", "atomic_directory", "atomic_write_bytes", "atomic_write_text",
 ]
 
@@ -228,6 +228,25 @@ def check_collection_folder(path: str | os.PathLike, *, force: bool = False, fla
             f"{_flagged(flag, path)} is a file, and this writes files into a folder there; nothing was "
             "touched. Give a folder path, or add --force to replace the file")
     return path
+
+
+@contextlib.contextmanager
+def collection_folder(path: str | os.PathLike) -> Iterator[Path]:
+    """Make the folder ``path`` for files added to it; if the block fails, a folder it made is removed again.
+
+    (:func:`check_collection_folder` first.) Files written into it go through
+    :func:`atomic_path`; what else is in the folder is never touched.
+    """
+    path = Path(path)
+    made = not path.is_dir()
+    _make_folder(path)
+    try:
+        yield path
+    except BaseException:  # noqa: B036 - cleanup only: the exception is re-raised unchanged
+        if made:
+            with contextlib.suppress(OSError):
+                path.rmdir()  # only when still empty
+        raise
 
 
 def _make_folder(path: Path) -> None:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._atomic import atomic_path
+from ._atomic import OutputWriteError, atomic_path
 from ._version import __version__
 from .errors import FitonError, InputError, ShapeError
 
@@ -92,26 +92,112 @@ def write_image(path: str | Path, pixels: np.ndarray, *, bits: int = 8, **policy
         out.close()
         if not ok:
             raise FitonError(f"cannot write image {str(path)!r}: {oiio.geterror()}")
+        _check_written(tmp, path, (h, w, c))
+
+
+#: Largest image side read, pixels. The largest camera frames are ~15,000 px on the long side
+#: (a 150-Mpixel medium format back); a header declaring more is damaged or hostile.
+MAX_IMAGE_SIDE = 30_000
+#: Largest pixel count read (100 Mpixel: 1.2 GB as float RGB), checked before decoding, so a
+#: small file declaring a huge image (a "decompression bomb") is refused without allocating it.
+MAX_IMAGE_PIXELS = 100_000_000
+#: Most channels read: RGBA and a few extra TIFF / EXR channels.
+MAX_IMAGE_CHANNELS = 16
+
+
+def _check_spec(spec, path: Path, what: str) -> None:
+    """Refuse, before decoding, an image whose header declares an unusable or huge size."""
+    w, h, c, d = spec.width, spec.height, spec.nchannels, spec.depth
+    if w <= 0 or h <= 0 or c <= 0:
+        raise InputError(f"{what} {str(path)!r} declares a {w}x{h} px image with {c} channel(s); "
+                         "the file is damaged: export it again")
+    if max(w, h) > MAX_IMAGE_SIDE or w * h > MAX_IMAGE_PIXELS:
+        raise InputError(f"{what} {str(path)!r} declares {w}x{h} px; fiton reads images up to "
+                         f"{MAX_IMAGE_SIDE} px a side and {MAX_IMAGE_PIXELS // 10**6} Mpixel: scale it down "
+                         "(a person needs about 1000 px of height), or the file is damaged")
+    if c > MAX_IMAGE_CHANNELS:
+        raise InputError(f"{what} {str(path)!r} has {c} channels (at most {MAX_IMAGE_CHANNELS} are read); "
+                         "save it as RGB or RGBA")
+    if d != 1:
+        raise InputError(f"{what} {str(path)!r} is a volume image ({d} slices); give a 2-D image")
+
+
+def _error_text(geterror) -> str:
+    """OpenImageIO's last error message; it can quote bytes of a damaged file that are not UTF-8."""
+    try:
+        return geterror().strip()
+    except UnicodeDecodeError:
+        return "its error message quotes bytes that are not text"
+
+
+def read_pixels(path: str | Path, what: str = "image"):
+    """Decode ``path`` as ``(H, W, C) float32`` with its OpenImageIO ``ImageSpec``.
+
+    The header is checked before any pixel is decoded (:data:`MAX_IMAGE_SIDE`,
+    :data:`MAX_IMAGE_PIXELS`, :data:`MAX_IMAGE_CHANNELS`).
+
+    Args:
+        path: the file.
+        what: what the file is, for messages (``"photo"``, ``"mask"``).
+
+    Returns:
+        ``(pixels (H, W, C) float32, spec)``; values as :func:`read_image` describes.
+
+    Raises:
+        InputError: the file is missing, empty, not an image, of a refused size, truncated or
+            damaged (the message names the file).
+    """
+    import OpenImageIO as oiio
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{what} {str(path)!r} does not exist")
+    if path.stat().st_size == 0:
+        raise InputError(f"{what} {str(path)!r} is an empty file")
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise InputError(f"{what} {str(path)!r} is not an image OpenImageIO can read "
+                         f"({_error_text(oiio.geterror)})")
+    try:
+        spec = inp.spec()
+        _check_spec(spec, path, what)
+        data = inp.read_image(format=oiio.FLOAT)
+        error = _error_text(inp.geterror)
+    finally:
+        inp.close()
+    shape = (spec.height, spec.width, spec.nchannels)
+    if data is None or error or np.size(data) != shape[0] * shape[1] * shape[2]:
+        raise InputError(f"{what} {str(path)!r} is truncated or damaged ({error or 'no pixels'}); "
+                         "export it again")
+    return np.asarray(data, dtype=np.float32).reshape(shape), spec
+
+
+def _check_written(tmp: Path, path: Path, shape: tuple[int, int, int]) -> None:
+    """Read the written file back: OpenImageIO reports success when a full disk cut the file short.
+
+    Raises:
+        OutputWriteError: the file does not read back as the image written (exit 1).
+    """
+    import OpenImageIO as oiio
+
+    inp = oiio.ImageInput.open(str(tmp))
+    pixels = None
+    if inp is not None:
+        try:
+            pixels = inp.read_image()
+        finally:
+            inp.close()
+    if pixels is None or np.asarray(pixels).shape[:2] != shape[:2]:
+        oiio.geterror()
+        raise OutputWriteError(f"cannot write image {str(path)!r}: the file came out short ({tmp.stat().st_size} "
+                               "bytes); is the disk full? Free some space, or write elsewhere. Nothing was written.")
 
 
 def read_image(path: str | Path) -> np.ndarray:
     """Read an image as ``(H, W, C) float32`` in [0, 1] (integer formats) or linear floats.
 
     Raises:
-        InputError: the file is missing or not an image OpenImageIO can read.
+        InputError: the file is missing, not an image OpenImageIO can read, declares a
+            refused size (see :func:`read_pixels`), or is truncated.
     """
-    import OpenImageIO as oiio
-
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"image {str(path)!r} does not exist")
-    inp = oiio.ImageInput.open(str(path))
-    if inp is None:
-        raise InputError(f"cannot read image {str(path)!r}: {oiio.geterror()}")
-    try:
-        data = inp.read_image(format=oiio.FLOAT)
-    finally:
-        inp.close()
-    if data is None:
-        raise InputError(f"cannot read image {str(path)!r}: {oiio.geterror()}")
-    return np.asarray(data, dtype=np.float32)
+    return read_pixels(path, "image")[0]

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._atomic import atomic_write_bytes
+from .._atomic import atomic_write_bytes, check_output_file
 from .._version import __version__
 from ..errors import InputError, ShapeError
 
@@ -131,6 +131,9 @@ def write_mesh(path: str | Path, vertices: np.ndarray, faces: np.ndarray, **kwar
     Raises:
         InputError: an extension with no writer (the message lists the valid ones).
     """
+    policy = {k: kwargs[k] for k in ("force", "flag", "inputs") if k in kwargs}
+    if policy:  # a folder where the file goes is named as such, before its extension
+        check_output_file(path, "mesh", recognise=mesh_kind, **policy)
     suffix = Path(path).suffix.lower()
     writer = MESH_WRITERS.get(suffix)
     if writer is None:

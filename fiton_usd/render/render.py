@@ -209,32 +209,35 @@ def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions |
     n = max(1, options.turntable)
     centre = 0.5 * (view_lo + hi_view)
     cameras = [camera.orbit(2 * math.pi * k / n, centre) for k in range(n)]
-    frames, exrs, seconds, alphas, shown = [], [], [], [], []
-    backdrop = _backdrop(options.height, options.width, options.backdrop)
-    for k, (rgba, albedo, normal, sec) in enumerate(
-            render_frames(mi, scene, cameras, spp=options.spp, aovs=options.denoise, progress=progress)):
-        rgb, alpha = rgba[..., :3], rgba[..., 3:4]
-        if options.denoise:
-            rgb = denoise(rgb, albedo, normal)
-        if options.exr:
-            exr = exr_files[k]
-            write_image(exr, np.concatenate([rgb, alpha], axis=-1))
-            exrs.append(exr)
-        if options.transparent:
-            # premultiplied colour → straight alpha for the PNG
-            straight = rgb / np.maximum(alpha, 1e-6)
-            picture = np.concatenate([linear_to_srgb(straight), alpha], axis=-1)
-        else:
-            picture = linear_to_srgb(rgb + (1.0 - alpha) * backdrop)
-        png = pngs[k]
-        write_image(png, picture)
-        frames.append(png)
-        shown.append(picture[..., :3])
-        seconds.append(sec)
-        alphas.append(alpha[..., 0])
-    sheet = sheet_file
-    if sheet is not None:
-        write_image(sheet, contact_sheet(shown))
+    from .._atomic import collection_folder
+
+    with collection_folder(out_dir):  # a folder this run made goes again if it fails
+        frames, exrs, seconds, alphas, shown = [], [], [], [], []
+        backdrop = _backdrop(options.height, options.width, options.backdrop)
+        for k, (rgba, albedo, normal, sec) in enumerate(
+                render_frames(mi, scene, cameras, spp=options.spp, aovs=options.denoise, progress=progress)):
+            rgb, alpha = rgba[..., :3], rgba[..., 3:4]
+            if options.denoise:
+                rgb = denoise(rgb, albedo, normal)
+            if options.exr:
+                exr = exr_files[k]
+                write_image(exr, np.concatenate([rgb, alpha], axis=-1))
+                exrs.append(exr)
+            if options.transparent:
+                # premultiplied colour → straight alpha for the PNG
+                straight = rgb / np.maximum(alpha, 1e-6)
+                picture = np.concatenate([linear_to_srgb(straight), alpha], axis=-1)
+            else:
+                picture = linear_to_srgb(rgb + (1.0 - alpha) * backdrop)
+            png = pngs[k]
+            write_image(png, picture)
+            frames.append(png)
+            shown.append(picture[..., :3])
+            seconds.append(sec)
+            alphas.append(alpha[..., 0])
+        sheet = sheet_file
+        if sheet is not None:
+            write_image(sheet, contact_sheet(shown))
     return RenderResult(frames, exrs, sheet, seconds, camera, frame_time, alphas)
 
 

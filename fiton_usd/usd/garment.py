@@ -492,9 +492,22 @@ def _asset_files(folder: Path) -> dict[str, Path]:
     return out
 
 
+def _readable_catalog(catalog: str | Path | None) -> Path:
+    """:func:`catalog_dir`, refused when it is something other than a folder."""
+    folder = catalog_dir(catalog)
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"catalogue {str(folder)!r} is a file, not a folder of garment assets; give the "
+                         f"catalogue folder with --catalog (or ${CATALOG_ENV})")
+    return folder
+
+
 def list_garments(catalog: str | Path | None = None) -> list[GarmentInfo]:
-    """Metadata of every garment asset in the catalogue folder (see :func:`catalog_dir`), by id."""
-    return [read_garment_info(p) for _, p in sorted(_asset_files(catalog_dir(catalog)).items())]
+    """Metadata of every garment asset in the catalogue folder (see :func:`catalog_dir`), by id.
+
+    Raises:
+        InputError: the catalogue is a file.
+    """
+    return [read_garment_info(p) for _, p in sorted(_asset_files(_readable_catalog(catalog)).items())]
 
 
 def get_garment(garment_id: str, catalog: str | Path | None = None) -> tuple[Garment, Path]:
@@ -503,7 +516,7 @@ def get_garment(garment_id: str, catalog: str | Path | None = None) -> tuple[Gar
     Raises:
         InputError: no such garment (the message lists the ids there).
     """
-    folder = catalog_dir(catalog)
+    folder = _readable_catalog(catalog)
     assets = _asset_files(folder)
     if garment_id not in assets:
         known = ", ".join(sorted(assets)) or "none"

@@ -8,14 +8,19 @@ so telling an output costs one layer read and composes nothing.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import re
+from collections.abc import Iterator
 from pathlib import Path
 
 from pxr import Sdf, Tf
 
+from .._atomic import OutputWriteError
+
 log = logging.getLogger(__name__)
 
-__all__ = ["layer_kind", "usdz_kind", "avatar_folder_kind"]
+__all__ = ["layer_kind", "usdz_kind", "avatar_folder_kind", "usd_write_errors"]
 
 #: Extensions of USD layers fiton may have written.
 _LAYER_SUFFIXES = (".usda", ".usdc", ".usd")
@@ -67,3 +72,31 @@ def avatar_folder_kind(folder: str | Path) -> str | None:
         if layer_kind(layer) == "avatar":
             return "avatar"
     return None
+
+
+#: The quoted commentary of the first error (line) of a ``Tf.ErrorException``'s text.
+_TF_COMMENTARY = re.compile(r" : '(.*)'\W*$")
+
+
+@contextlib.contextmanager
+def usd_write_errors(path: str | Path) -> Iterator[None]:
+    """Turn USD's write failures (a full disk, a read-only place) into :class:`OutputWriteError`.
+
+    USD reports them as ``Tf.ErrorException`` with every C++ frame's text; this
+    keeps the first message and names ``path`` and the fix (exit 1; 2 when the
+    place cannot be written at all).
+    """
+    try:
+        yield
+    except Tf.ErrorException as exc:
+        first = (str(exc).strip().splitlines() or [""])[0]
+        found = _TF_COMMENTARY.search(first)
+        reason = found.group(1) if found else first
+        if "No space left" in reason or "quota" in reason.lower():
+            fix, code = "free some space, or write elsewhere", 1
+        elif "Permission denied" in reason or "Read-only" in reason:
+            fix, code = "choose a folder you can write to", 2
+        else:
+            fix, code = "check the path and the space left", 1
+        raise OutputWriteError(f"USD could not write {str(path)!r}: {reason}; {fix}. Nothing was written.",
+                               code) from exc

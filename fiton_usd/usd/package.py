@@ -11,7 +11,7 @@ from pxr import Sdf, Usd, UsdUtils, UsdValidation
 
 from .._atomic import atomic_path, check_output_file
 from ..errors import FitonError, InputError
-from .outputs import usdz_kind
+from .outputs import usd_write_errors, usdz_kind
 from .validate import Finding, check_asset_paths, open_stage
 
 log = logging.getLogger(__name__)
@@ -72,10 +72,10 @@ def package_usdz(stage_path: str | Path, out: str | Path, *, arkit: bool = False
     from .stage import prepare_stage
 
     stage_path, out = Path(stage_path), Path(out)
+    policy = {"kind": "usdz", "force": force, "flag": "--usdz", "inputs": [stage_path], "recognise": usdz_kind}
+    check_output_file(out, **policy)  # a folder there is named as such, before the name's extension
     if out.suffix.lower() != ".usdz":
         raise InputError(f"--usdz {str(out)!r}: the package name must end in .usdz")
-    policy = {"kind": "usdz", "force": force, "flag": "--usdz", "inputs": [stage_path], "recognise": usdz_kind}
-    check_output_file(out, **policy)
     stage = open_stage(stage_path)
     missing = check_asset_paths(stage, None)
     if missing:
@@ -84,7 +84,8 @@ def package_usdz(stage_path: str | Path, out: str | Path, *, arkit: bool = False
         raise InputError("--variant selects what --arkit bakes in; the default package keeps every variant")
     if variants:
         prepare_stage(stage_path, variants=variants)  # checks names, listing the valid ones
-    with tempfile.TemporaryDirectory() as scratch, atomic_path(out, suffix=".usdz", **policy) as tmp:
+    with usd_write_errors(out), tempfile.TemporaryDirectory() as scratch, \
+            atomic_path(out, suffix=".usdz", **policy) as tmp:
         if arkit:
             source = _selection_layer(stage_path, str(stage.GetDefaultPrim().GetPath()), variants or {},
                                       Path(scratch))
