@@ -36,3 +36,33 @@ ADULT_AGE_YEARS = (18.0, 80.0)
 #: ``%f``), so copies of a vertex split at a UV seam agree within one unit of the 6th decimal;
 #: the open body's and head's closest distinct vertices are 0.34 mm apart, 340 times more.
 WELD_TOLERANCE = 1e-6
+
+#: Shape coefficients are in standard deviations of the shape space's training
+#: bodies (the PCA is whitened). Beyond 3σ lie 0.3 % of a normal population: a
+#: model without a closed training range (SMPL, FLAME, open-head's identity) warns there.
+SHAPE_SIGMA_LIMIT = 3.0
+
+#: ARKit blend-shape weights (the 52 face units of open-head) are authored for [0, 1].
+ARKIT_WEIGHT_RANGE = (0.0, 1.0)
+
+#: Camera to pelvis depth the body fit accepts, metres: nearer than 0.3 m no body is in
+#: frame, beyond 100 m a person is a few pixels tall.
+CAMERA_DISTANCE_M = (0.3, 100.0)
+
+#: Image and texture sides, pixels: below 16 nothing is recognisable; 8192 is the largest
+#: texture USD's preview renderers and Mitsuba's CPU variants handle in memory here.
+IMAGE_SIDE_PX = (16, 8192)
+
+#: Samples per pixel of a Mitsuba render (65536 is far past convergence at any size).
+SAMPLES_PER_PIXEL = (1, 65536)
+
+#: Frames of a turntable orbit: 0 is one still; 720 is two frames per degree.
+TURNTABLE_FRAMES = (0, 720)
+
+#: Horizontal field of view of the render camera, degrees (narrower is a telescope,
+#: wider than 120° distorts the figure beyond use).
+FIELD_OF_VIEW_DEG = (1.0, 120.0)
+
+#: Triangle edge length of a garment mesh, cm: under 0.2 cm the cloth step takes hours,
+#: over 20 cm a sleeve is a few triangles.
+GARMENT_EDGE_CM = (0.2, 20.0)

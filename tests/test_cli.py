@@ -42,7 +42,7 @@ def test_models_describes_an_official_file(smpl_file, capsys):
     (["mesh", "--model", "open-head", "--phenotype", "gender=1", "--out", "x.obj"], "needs a body model"),
     (["mesh", "--expression", "jawOpen=1", "--out", "x.obj"], "unknown unit"),
     (["mesh", "--phenotype", "shoe=3", "--out", "x.obj"], "valid: gender, age"),
-    (["mesh", "--phenotype", "age=0.05", "--out", "x.obj"], "outside"),
+    (["mesh", "--phenotype", "age=0.05", "--out", "x.obj"], "age must be 0.1875–1"),
     (["models", "missing.pkl"], "does not exist"),
 ])
 def test_bad_input_exits_2_with_a_message_naming_it(argv, message, capsys, tmp_path, monkeypatch):

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..models import BodyModel
+from ..names import check_prim_name
 from . import clips as _clips
 from . import texture as _texture
 
@@ -150,12 +151,7 @@ def _uv_or_placeholder(uv, face_uv, faces):
 
 
 def _check_name(name: str) -> str:
-    if not name or not (name[0].isalpha() or name[0] == "_") or not all(c.isalnum() or c == "_" for c in name):
-        raise InputError(
-            f"avatar name {name!r} is not a valid USD prim name: use letters, digits and "
-            "underscores, starting with a letter (e.g. Ada_01)"
-        )
-    return name
+    return check_prim_name(name, what="avatar name", flag="name")
 
 
 def body_avatar(

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import sys
@@ -54,11 +55,73 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Commands that never open a stage: they run without USD's diagnostics trap (importing
+#: ``fiton_usd.usd`` costs more than they take).
+_WITHOUT_USD = frozenset({"models", "mesh", "detect"})
+
+
+class _CommandLineFormatter(logging.Formatter):
+    """``warning: …`` like the commands' own messages; with ``-v`` the logger's name too."""
+
+    def __init__(self, verbose: int) -> None:
+        super().__init__("%(levelname)s %(name)s: %(message)s" if verbose else "%(levelname)s: %(message)s")
+
+    def format(self, record: logging.LogRecord) -> str:
+        record.levelname = record.levelname.lower()
+        return super().format(record)
+
+
+class _SaidByTheCommand(logging.Filter):
+    """Drops the library's "wrote …" records at ``-v``: the command prints every file it wrote itself."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not (record.levelno == logging.INFO and record.name.startswith("fiton_usd.")
+                    and not record.name.startswith("fiton_usd.cli") and str(record.msg).startswith("wrote "))
+
+
+#: The handler :func:`configure_logging` installed last (replaced, never added twice).
+_handler: logging.Handler | None = None
+
+
+def configure_logging(verbose: int) -> None:
+    """One stderr handler on the root logger at the level ``-v`` asks for; Python warnings through it.
+
+    ``logging.basicConfig`` does nothing once the root logger has a handler, so a
+    second ``main()`` in one process kept the first one's level and stream; this
+    replaces fiton's own handler instead (other handlers are left alone).
+    """
+    global _handler
+    root = logging.getLogger()
+    if _handler is not None:
+        root.removeHandler(_handler)
+    _handler = logging.StreamHandler(sys.stderr)
+    _handler.setFormatter(_CommandLineFormatter(verbose))
+    if verbose < 2:
+        _handler.addFilter(_SaidByTheCommand())
+    root.addHandler(_handler)
+    root.setLevel((logging.WARNING, logging.INFO, logging.DEBUG)[min(verbose, 2)])
+    logging.captureWarnings(True)
+
+
+def _usd_diagnostics(command: str):
+    """USD's C++ warnings through logging for commands that use USD (a no-op context for the others)."""
+    if command in _WITHOUT_USD:
+        return contextlib.nullcontext()
+    from ..usd.diagnostics import usd_diagnostics_logged
+
+    return usd_diagnostics_logged()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    level = (logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)]
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    configure_logging(args.verbose)
+    with _usd_diagnostics(args.command):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
+    """The command, with fiton's errors mapped to messages and exit codes."""
     try:
         return COMMANDS[args.command].run(args)
     except FitonError as exc:

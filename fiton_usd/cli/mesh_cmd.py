@@ -8,7 +8,19 @@ import logging
 import numpy as np
 
 from ..errors import InputError
-from ._args import add_force, float_list, key_values, phenotype_values, resolve_phenotype, subcommand
+from ._args import (
+    EXPRESSION_RANGE_HELP,
+    SHAPE_RANGE_HELP,
+    add_force,
+    float_list,
+    key_values,
+    lazy_help,
+    phenotype_help,
+    phenotype_values,
+    resolve_phenotype,
+    subcommand,
+    warn_outside_trained_range,
+)
 
 log = logging.getLogger(__name__)
 
@@ -19,12 +31,10 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subcommand(sub, "mesh", HELP)
     p.add_argument("--model", default="open-body", help="model name or official model file")
     p.add_argument("--shape", type=float_list, metavar="V1,V2,…",
-                   help="shape (head: identity) coefficients, in standard deviations")
-    p.add_argument("--phenotype", type=phenotype_values, metavar="NAME=VALUE,…",
-                   help="MakeHuman phenotype (open-body only): values in [0, 1], height as 1.82m or "
-                        "182cm, age as 35y, e.g. gender=0.2,weight=0.7; added to --shape")
+                   help="shape (head: identity) coefficients, in standard deviations; " + SHAPE_RANGE_HELP)
+    lazy_help(p.add_argument("--phenotype", type=phenotype_values, metavar="NAME=VALUE,…"), phenotype_help)
     p.add_argument("--expression", type=key_values, metavar="NAME=VALUE,…",
-                   help="expression units of a head model, e.g. jawOpen=0.4")
+                   help="expression units of a head model, e.g. jawOpen=0.4; " + EXPRESSION_RANGE_HELP)
     p.add_argument("--out", required=True, help="output file (.obj or .ply)")
     add_force(p, "the --out file")
     return p
@@ -42,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
                 f"--shape has {len(args.shape)} values; {model.name} has {model.num_shape}"
             )
         shape[: len(args.shape)] = args.shape
+        warn_outside_trained_range("--shape", args.shape, *model.shape_range(), model_name=model.name)
     if args.phenotype is not None:
         if not isinstance(model, BodyModel):
             raise InputError(f"--phenotype needs a body model; {model.name} is a {model.kind} model")
@@ -58,6 +69,10 @@ def run(args: argparse.Namespace) -> int:
         expression = np.zeros(len(names))
         for k, v in args.expression.items():
             expression[names.index(k)] = v
+        lo, hi = model.expression_range()
+        keys = [names.index(k) for k in args.expression]
+        warn_outside_trained_range("--expression", list(args.expression.values()), lo[keys], hi[keys],
+                                   labels=list(args.expression), unit="", model_name=model.name)
     out = model.forward(shape=shape, expression=expression)
     comment = f"{model.name}, metres, Y up, facing +Z\nlicence: {model.licence}"
     write_mesh(args.out, out.vertices, model.polygons, uv=model.uv,

@@ -26,6 +26,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..capture.keypoints import BODY_25
+from ..constants import CAMERA_DISTANCE_M
 from ..errors import InputError
 from ..models import BodyModel
 from ._solve import Damping
@@ -471,8 +472,9 @@ def fit_body_keypoints(model: BodyModel, keypoints: np.ndarray, width: int, heig
     kp = np.asarray(keypoints, dtype=np.float64)
     conf = np.clip(kp[:, 2], 0, 1)
     torso = np.array([BODY_25.index(n) for n in TORSO])
-    if distance_m is not None and not 0.3 <= distance_m <= 100.0:
-        raise InputError(f"distance {distance_m!r} m is outside 0.3-100 m; "
+    near, far = CAMERA_DISTANCE_M
+    if distance_m is not None and not near <= distance_m <= far:
+        raise InputError(f"distance {distance_m!r} m is outside {near:g}-{far:g} m; "
                          "give the camera-to-person distance in metres")
     if mask is not None:
         if np.shape(mask) != (height, width):

@@ -362,6 +362,27 @@ class ParametricModel:
             raise ShapeError(f"{label} holds non-finite values")
         return arr
 
+    def shape_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """The trained range of each shape coefficient: ``(low, high)``, each ``(num_shape,) float64``, σ.
+
+        Coefficients are whitened (standard deviations of the training bodies);
+        without a closed training set the range is ±:data:`~fiton_usd.constants.SHAPE_SIGMA_LIMIT`.
+        """
+        from ..constants import SHAPE_SIGMA_LIMIT
+
+        return np.full(self.num_shape, -SHAPE_SIGMA_LIMIT), np.full(self.num_shape, SHAPE_SIGMA_LIMIT)
+
+    def expression_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """The trained range of each expression coefficient: ``(low, high)``, each ``(num_expression,)``.
+
+        ARKit-named units (open-head) are blend-shape weights authored for
+        [0, 1]; PCA expressions (FLAME) are in σ, ±:data:`~fiton_usd.constants.SHAPE_SIGMA_LIMIT`.
+        """
+        from ..constants import ARKIT_WEIGHT_RANGE, SHAPE_SIGMA_LIMIT
+
+        lo, hi = ARKIT_WEIGHT_RANGE if self.expression_names else (-SHAPE_SIGMA_LIMIT, SHAPE_SIGMA_LIMIT)
+        return np.full(self.num_expression, lo), np.full(self.num_expression, hi)
+
     def __repr__(self) -> str:
         return (f"<{type(self).__name__} {self.name}: {self.num_vertices} vertices, "
                 f"{self.num_joints} joints, {self.num_shape} shape, {self.num_expression} expression>")
@@ -472,7 +493,7 @@ class BodyModel(ParametricModel):
             return float(np.ptp(self.forward(shape=beta).vertices[:, 1]))
 
         lo, hi = 0.0, 1.0
-        h_lo, h_hi = tall(lo), tall(hi)
+        h_lo, h_hi = self.height_range(base)
         if not h_lo - tolerance_m <= height_m <= h_hi + tolerance_m:
             raise InputError(
                 f"height {height_m:.3f} m is outside {h_lo:.2f}-{h_hi:.2f} m, the range this "
@@ -487,6 +508,61 @@ class BodyModel(ParametricModel):
             if hi - lo < 1e-6:
                 break
         return {**base, "height": 0.5 * (lo + hi)}
+
+    def height_range(self, phenotype: Mapping[str, float] | None = None) -> tuple[float, float]:
+        """Shortest and tallest rest-pose body this model makes, metres (soles to crown).
+
+        With ``phenotype`` (a phenotype model only): over its ``height`` value from
+        0 to 1 with the other values kept, what :meth:`phenotype_for_height` can
+        reach. Without: over the shape space's training bodies (for open-body the
+        adult phenotype box; otherwise ±:data:`~fiton_usd.constants.SHAPE_SIGMA_LIMIT`
+        σ along the direction that changes the height).
+        """
+        if phenotype is not None:
+            self._require_phenotype()
+            base = dict(phenotype)
+            beta = np.stack([self.phenotype_to_shape({**base, "height": h}) for h in (0.0, 1.0)])
+            statures = self._statures(beta)
+            return float(statures[0]), float(statures[1])
+        return self._training_height_range
+
+    def shape_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """The trained range of each shape coefficient: ``(low, high)``, each ``(num_shape,) float64``, σ.
+
+        For a phenotype model (open-body) the exact range of its training bodies
+        (the coefficients are multilinear in the phenotype, so their extremes lie
+        on :func:`~fiton_usd.models.phenotype.adult_phenotype_corners`).
+        """
+        if not self.has_phenotype:
+            return super().shape_range()
+        beta = self._corner_shapes
+        return beta.min(axis=0), beta.max(axis=0)
+
+    @cached_property
+    def _corner_shapes(self) -> np.ndarray:
+        from .phenotype import adult_phenotype_corners
+
+        return self.phenotype_to_shape(adult_phenotype_corners())
+
+    def _statures(self, beta: np.ndarray) -> np.ndarray:
+        """Rest-pose heights ``(B,)`` of shape coefficients ``(B, num_shape)``, metres (body vertices only)."""
+        v = self.num_vertices
+        y = self.data.template[None, :v, 1].astype(np.float64) + beta @ self.data.shapedirs[:v, 1, :].T
+        return np.ptp(y, axis=1)
+
+    @cached_property
+    def _training_height_range(self) -> tuple[float, float]:
+        from ..constants import SHAPE_SIGMA_LIMIT
+
+        if self.has_phenotype:
+            statures = self._statures(self._corner_shapes)
+            return float(statures.min()), float(statures.max())
+        # the height is nearly linear in the shape: crown minus sole vertex, as the body fit models it
+        y = self.data.template[: self.num_vertices, 1]
+        crown, sole = int(np.argmax(y)), int(np.argmin(y))
+        gradient = self.data.shapedirs[crown, 1, :] - self.data.shapedirs[sole, 1, :]
+        rest, spread = float(y[crown] - y[sole]), SHAPE_SIGMA_LIMIT * float(np.linalg.norm(gradient))
+        return rest - spread, rest + spread
 
     @cached_property
     def _phenotype_targets(self) -> Mapping:

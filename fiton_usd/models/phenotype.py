@@ -31,7 +31,9 @@ __all__ = [
     "target_weights",
     "age_from_years",
     "years_from_age",
+    "age_range_years",
     "sample_adult_phenotypes",
+    "adult_phenotype_corners",
 ]
 
 #: Order of the columns of a phenotype array.
@@ -68,6 +70,12 @@ def age_from_years(years: float | np.ndarray) -> np.ndarray:
 def years_from_age(age: float | np.ndarray) -> np.ndarray:
     """Age in years for a MakeHuman age value in [0, 1]."""
     return np.interp(np.asarray(age, dtype=np.float64), _AGE_VALUES, _AGE_YEARS)
+
+
+def age_range_years() -> tuple[float, float]:
+    """Youngest and oldest age in years a phenotype may have (:data:`PHENOTYPE_RANGES` ``age``)."""
+    lo, hi = PHENOTYPE_RANGES["age"]
+    return float(years_from_age(lo)), float(years_from_age(hi))
 
 
 def phenotype_vector(values: Mapping[str, float] | None = None) -> np.ndarray:
@@ -180,3 +188,19 @@ def sample_adult_phenotypes(rng: np.random.Generator, n: int) -> np.ndarray:
     ph[:, 2:6] = rng.uniform(0.0, 1.0, (n, 4))
     ph[:, 6:9] = rng.dirichlet((1.0, 1.0, 1.0), n)
     return ph
+
+
+def adult_phenotype_corners() -> np.ndarray:
+    """``(N, 9)`` corners of the box :func:`sample_adult_phenotypes` draws from.
+
+    Every macro at its anchors inside the box (age: 18 years, MakeHuman's young
+    anchor, 80 years), one ethnic weight at 1. Within a box cell a body's vertices
+    (and shape coefficients) are multilinear in the phenotype, so each extreme of
+    the training bodies lies on one of these corners.
+    """
+    ages = [float(age_from_years(ADULT_AGE_YEARS[0])), 0.5, float(age_from_years(ADULT_AGE_YEARS[1]))]
+    thirds = (0.0, 0.5, 1.0)
+    grid = np.array(np.meshgrid((0.0, 1.0), ages, thirds, thirds, thirds, thirds, indexing="ij"))
+    macros = grid.reshape(6, -1).T
+    races = np.eye(len(RACES))
+    return np.concatenate([np.repeat(macros, len(races), axis=0), np.tile(races, (len(macros), 1))], axis=1)
