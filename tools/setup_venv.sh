@@ -22,5 +22,5 @@ if [ ! -x "$VENV/bin/python" ]; then
     fi
 fi
 "$VENV/bin/python" -m pip install --quiet --upgrade pip
-"$VENV/bin/python" -m pip install --quiet -e ".[capture,render,dev]"
+"$VENV/bin/python" -m pip install --quiet -e ".[capture,render,validate,dev]"
 echo "setup: fiton-usd installed in $VENV"

@@ -5,6 +5,12 @@ registry from Python, so they run in the same ``ValidationContext`` as USD's
 own (UsdSkel's, UsdGeom's, UsdShade's, the core and utility validators). Each
 rule has a one-line doc and reports findings whose messages name the prim in
 ``<…>``; rules never raise.
+
+When NVIDIA's Omniverse Asset Validator is installed (``pip install
+'fiton-usd[validate]'``: ``omni.asset_validator``, built on USD's
+ComplianceChecker), its default rules run too, as an independent reader of the
+asset (crate files for heavy data, indexed primvars, kinds, extents, …); their
+findings are reported as ours, named ``omniAssetValidator:<Rule>``.
 """
 
 from __future__ import annotations
@@ -25,13 +31,19 @@ from ._schemas import AVATAR_API, GARMENT_API
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Finding", "RULES", "USD_KEYWORDS", "validate_stage", "open_stage", "rule_docs"]
+__all__ = ["Finding", "RULES", "USD_KEYWORDS", "validate_stage", "open_stage", "rule_docs",
+           "asset_validator_findings", "ASSET_VALIDATOR_PREFIX"]
 
 #: Keywords of USD's own validators that apply to our assets.
 USD_KEYWORDS = ("UsdCoreValidators", "UsdGeomValidators", "UsdSkelValidators",
                 "UsdShadeValidators", "UsdUtilsValidators")
 FITON_KEYWORD = "FitonValidators"
 _PREFIX = "fitonValidators:"
+#: Rule names of the Omniverse Asset Validator's findings start with this.
+ASSET_VALIDATOR_PREFIX = "omniAssetValidator:"
+#: The extra that installs the Omniverse Asset Validator.
+ASSET_VALIDATOR_EXTRA = "validate"
+_missing_said = False
 #: |det| below this makes a bind transform singular.
 _SINGULAR_DET = 1e-12
 
@@ -374,6 +386,11 @@ def rule_docs(include_usd: bool = True) -> list[tuple[str, str]]:
         for meta in registry.GetValidatorMetadataForKeywords(list(USD_KEYWORDS)):
             if not meta.isSuite:
                 rows.append((meta.name, " ".join(meta.doc.split())))
+        oav = _asset_validator()
+        if oav is not None:
+            for rule in oav.ValidationEngine(variants=False).rules:
+                doc = " ".join((rule.__doc__ or "").split())
+                rows.append((ASSET_VALIDATOR_PREFIX + rule.__name__, doc.split(". ")[0].rstrip(".")))
     return sorted(set(rows))
 
 
@@ -392,8 +409,62 @@ def open_stage(path: str | Path) -> Usd.Stage:
     return stage
 
 
-def validate_stage(stage: Usd.Stage) -> list[Finding]:
-    """Run USD's validators for our asset kinds and fiton's rules over ``stage``."""
+def _asset_validator():
+    """The ``omni.asset_validator`` module, or None when it is not installed (said once, at info level)."""
+    global _missing_said
+    root = logging.getLogger()
+    guard = logging.NullHandler()
+    # importing it calls logging.basicConfig(stream=sys.stdout, level=INFO) unless the root logger has a
+    # handler: give it one for the import, so it does not print every library's log on stdout
+    root.addHandler(guard)
+    try:
+        import omni.asset_validator as oav
+    except ModuleNotFoundError:
+        if not _missing_said:
+            log.info("the Omniverse Asset Validator is not installed (pip install 'fiton-usd[%s]'); "
+                     "running USD's validators and fiton's rules only", ASSET_VALIDATOR_EXTRA)
+            _missing_said = True
+        return None
+    finally:
+        root.removeHandler(guard)
+    return oav
+
+
+def asset_validator_findings(stage: Usd.Stage, *, variants: bool = False) -> list[Finding] | None:
+    """The Omniverse Asset Validator's default rules over ``stage`` as findings; None when not installed.
+
+    ``variants`` checks every combination of the stage's variant selections (the
+    validator's ``--variants``; a look's 6 clips x 2^3 outfits take about 25 s);
+    otherwise the stage as selected. Its failures and errors are ``error``
+    findings, its warnings ``warning``, its infos ``info``; the site is the prim
+    of the attribute or prim it names (empty for a layer-wide finding).
+    """
+    oav = _asset_validator()
+    if oav is None:
+        return None
+    severities = {oav.IssueSeverity.ERROR: "error", oav.IssueSeverity.FAILURE: "error",
+                  oav.IssueSeverity.WARNING: "warning", oav.IssueSeverity.INFO: "info"}
+    results = oav.ValidationEngine(variants=variants).validate(stage)
+    findings = []
+    for issue in results.issues():
+        at = getattr(issue, "at", None)
+        path = getattr(at, "path", None) if at is not None else None
+        site = str(Sdf.Path(str(path)).GetPrimPath()) if path else ""
+        rule = issue.rule.__name__ if issue.rule is not None else "Issue"
+        message = f"<{site}>: {issue.message}" if site and f"<{site}>" not in issue.message else issue.message
+        findings.append(Finding(rule=ASSET_VALIDATOR_PREFIX + rule, severity=severities.get(issue.severity, "error"),
+                                site=site, message=message))
+    return findings
+
+
+def validate_stage(stage: Usd.Stage, *, asset_validator: bool = True, variants: bool = False) -> list[Finding]:
+    """Run USD's validators for our asset kinds and fiton's rules over ``stage``.
+
+    With ``asset_validator`` (default) the Omniverse Asset Validator's rules run
+    beside them when it is installed (:func:`asset_validator_findings`, every
+    variant combination with ``variants``); when it is not, that is logged once.
+    Findings are sorted: errors first, then by rule, site and message.
+    """
     _register()
     keywords = [*USD_KEYWORDS, FITON_KEYWORD]
     context = UsdValidation.ValidationContext(keywords=keywords)
@@ -409,5 +480,7 @@ def validate_stage(stage: Usd.Stage) -> list[Finding]:
         sites = err.GetSites()
         site = str(sites[0].GetPrim().GetPath()) if sites and sites[0].GetPrim() else ""
         findings.append(Finding(rule=str(name), severity=severity, site=site, message=err.GetMessage()))
+    if asset_validator:
+        findings += asset_validator_findings(stage, variants=variants) or []
     findings.sort(key=lambda f: (f.severity != "error", f.rule, f.site, f.message))
     return findings
