@@ -238,21 +238,24 @@ def metres(what: str, example: str):
         if not m:
             raise argparse.ArgumentTypeError(f"{text!r} is not a {what}; give metres or centimetres, e.g. {example}")
         if not m.group(2):
-            raise argparse.ArgumentTypeError(f"{text!r}: give the unit, metres or centimetres, e.g. {text}m or "
-                                             f"{text}cm ({example})")
+            return None, text.strip()  # check_metres asks for the unit, suggesting the one that fits
         return float(m.group(1)) / (100.0 if m.group(2) == "cm" else 1.0), text.strip()
 
     return parse
 
 
-def check_metres(flag: str, given: tuple[float, str], low: float, high: float, why: str) -> float:
+def check_metres(flag: str, given: tuple[float, str], low: float, high: float, why: str, *,
+                 spec: str = ".2f") -> float:
     """The metres of a :func:`metres` value within ``[low, high]``, else an :class:`InputError` with a fix."""
     from ..errors import InputError
 
     value, text = given
+    number, unit = float(re.match(r"[\d.]+", text).group()), re.sub(r"[\d.\s]+", "", text)
+    if value is None:
+        raise InputError(f"{flag} {text}: give the unit, m or cm, within {range_text(low, high, 'm', spec)}"
+                         + (_height_hint(number, unit, low, high) or f"; e.g. {low + 0.5 * (high - low):.2f}m"))
     if not low <= value <= high:
-        number, unit = float(re.match(r"[\d.]+", text).group()), re.sub(r"[\d.\s]+", "", text)
-        raise InputError(f"{flag} {text}: must be {range_text(low, high, 'm', '.2f')} ({why})"
+        raise InputError(f"{flag} {text}: must be {range_text(low, high, 'm', spec)} ({why})"
                          + _height_hint(number, unit, low, high))
     return value
 

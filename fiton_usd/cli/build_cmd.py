@@ -17,35 +17,47 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import re
 import time
 from pathlib import Path
 
+from ..constants import CAMERA_DISTANCE_M
 from ..errors import InputError
-from ._args import add_force, add_observation_inputs, subcommand
+from ..names import prim_name_from
+from ._args import (
+    add_force,
+    add_observation_inputs,
+    check_metres,
+    lazy_help,
+    metres,
+    prim_name,
+    range_text,
+    subcommand,
+)
 
 log = logging.getLogger(__name__)
 
 HELP = "build an avatar asset from one photo: detect, fit, write the stage, fit.json and an overlay"
 
 
-def _metres(what: str, low: float, high: float, example: str):
-    """An argparse type reading ``1.72m`` or ``172cm`` as metres, within ``low``-``high``."""
+def _height_help() -> str:
+    from ..models import load
 
-    def parse(text: str) -> float:
-        m = re.fullmatch(r"([0-9.]+)\s*(m|cm)", text.strip())
-        if not m:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a {what}; give metres or centimetres, e.g. {example}")
-        value = float(m.group(1)) / (100.0 if m.group(2) == "cm" else 1.0)
-        if not low <= value <= high:
-            raise argparse.ArgumentTypeError(f"{what} {text!r} is outside {low:g}-{high:g} m")
-        return value
-
-    return parse
+    short, tall = load("open-body").height_range()
+    return (f"the person's known height, 1.72m or 172cm, within the range the model's training bodies span "
+            f"(open-body: {range_text(short, tall, 'm', '.2f')}); wins over EXIF SubjectDistance; not with "
+            "--distance")
 
 
-_height = _metres("height", 0.5, 2.6, "1.72m")
-_distance = _metres("distance", 0.3, 100.0, "3.2m")
+def _check_scale_cues(args: argparse.Namespace, model) -> None:
+    """``--height`` / ``--distance`` in metres within their ranges, and not both (before any work)."""
+    if args.height is not None and args.distance is not None:
+        raise InputError("--height and --distance both fix the body's scale (the focal length links them); "
+                         "give one: --height if you know the person's height, else --distance")
+    if args.height is not None:
+        args.height = check_metres("--height", args.height, *model.height_range(),
+                                   f"what {model.name}'s training bodies span")
+    if args.distance is not None:
+        args.distance = check_metres("--distance", args.distance, *CAMERA_DISTANCE_M, "camera to person", spec="g")
 
 
 def _fit_face(model, head, fit, obs):
@@ -80,11 +92,13 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("photo", metavar="PHOTO", help="a photo of one standing person, facing the camera")
     p.add_argument("--out", required=True, help="asset folder (NAME/ → NAME.usda)")
     add_force(p, "the --out folder")
-    p.add_argument("--name", help="asset name (default: the folder's name)")
-    p.add_argument("--height", type=_height, metavar="1.72m", help="the person's known height")
-    p.add_argument("--distance", type=_distance, metavar="3.2m",
-                   help="camera to person (pelvis depth), e.g. a capture rig's; default: EXIF SubjectDistance "
-                        "where the photo has one. Fixes the body's scale, like --height")
+    p.add_argument("--name", type=prim_name("--name", "asset name"),
+                   help="asset name, a USD prim name (default: the folder's name made one: 2024_scan → _2024_scan)")
+    lazy_help(p.add_argument("--height", type=metres("height", "1.72m"), metavar="1.72m"), _height_help)
+    p.add_argument("--distance", type=metres("distance", "3.2m"), metavar="3.2m",
+                   help="camera to person (pelvis depth), e.g. a capture rig's, "
+                        f"{range_text(*CAMERA_DISTANCE_M, 'm')}; default: EXIF SubjectDistance where the photo has "
+                        "one (unless --height). Fixes the body's scale, like --height: give one of the two")
     p.add_argument("--model", default="open-body", help="body model name or official model file")
     p.add_argument("--head", metavar="MODEL", help="stitch a separate head (open-head or a FLAME file)")
     add_observation_inputs(p)
@@ -108,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
     from ..usd.outputs import avatar_folder_kind
 
     out = Path(args.out)
-    name = args.name or out.name
+    name = args.name or prim_name_from(out.resolve().name, fallback="avatar")
     inputs = [args.photo, args.keypoints, args.mask]
     check_output_folder(out, "avatar", force=args.force, inputs=inputs, recognise=avatar_folder_kind)  # first
     timings = {}
@@ -116,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
     model = load(args.model)
     if not isinstance(model, BodyModel):
         raise InputError(f"--model {args.model!r} is a {model.kind} model; give a body model")
+    _check_scale_cues(args, model)
     head = load(args.head) if args.head else None
     if head is not None and not isinstance(head, HeadModel):
         raise InputError(f"--head {args.head!r} is a {head.kind} model; give a head model")
@@ -127,7 +142,9 @@ def run(args: argparse.Namespace) -> int:
         obs.photo.subject_distance_m is not None else [
             "no scale cue (--height, --distance or EXIF SubjectDistance): the body's size is a guess from "
             "its proportions; one photo fixes it only up to scale"]
-    if distance is None and obs.photo.subject_distance_m is not None:
+    if obs.photo.subject_distance_m is not None and args.height is not None:
+        log.info("EXIF SubjectDistance %.2f m not used: --height gives the scale", obs.photo.subject_distance_m)
+    elif distance is None and obs.photo.subject_distance_m is not None:
         if obs.photo.focal_px is None:
             # a depth fixes the size only as well as the focal length: with a guessed one it misleads
             cue_warnings.append("EXIF SubjectDistance ignored: the photo has no 35 mm-equivalent focal length"
@@ -205,8 +222,8 @@ def run(args: argparse.Namespace) -> int:
         atomic_write_text(folder / "fit.json", json.dumps(report, indent=2) + "\n")
 
     write_avatar(avatar, out, extra=extra, force=args.force, inputs=inputs)
-    for w in report["warnings"]:
-        print(f"warning: {w}")
+    for w in fit.warnings + cue_warnings:  # the capture's warnings were logged as it found them
+        log.warning("%s", w)
     print(f"wrote {root}, fit.json, overlay.png: median keypoint error "
           f"{np.nanmedian(fit.residual_px):.1f} px, {timings['total_s']:.1f} s")
     return 0
