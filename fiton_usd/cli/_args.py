@@ -8,7 +8,7 @@ import re
 
 import numpy as np
 
-from ..constants import ARKIT_WEIGHT_RANGE, SHAPE_SIGMA_LIMIT
+from ..constants import ARKIT_WEIGHT_RANGE, IMAGE_SIDE_PX, SHAPE_SIGMA_LIMIT
 
 log = logging.getLogger(__name__)
 
@@ -47,8 +47,11 @@ def image_size(text: str) -> tuple[int, int]:
     m = re.fullmatch(r"(\d+)(?:x(\d+))?", text)
     if not m:
         raise argparse.ArgumentTypeError(f"{text!r} is not a size; give WIDTHxHEIGHT or one number, e.g. 512x512")
-    w = int(m.group(1))
-    return w, int(m.group(2) or w)
+    w, h = int(m.group(1)), int(m.group(2) or m.group(1))
+    low, high = IMAGE_SIDE_PX
+    if not (low <= w <= high and low <= h <= high):
+        raise argparse.ArgumentTypeError(f"{text} is outside {range_text(low, high, 'pixels')} per side; e.g. 512x512")
+    return w, h
 
 
 def variant_selection(text: str) -> tuple[str, str]:

@@ -8,8 +8,9 @@ import logging
 import math
 from pathlib import Path
 
+from ..constants import SAMPLES_PER_PIXEL, TURNTABLE_FRAMES
 from ..errors import InputError
-from ._args import add_force, image_size, subcommand
+from ._args import add_force, bounded, image_size, range_text, subcommand
 
 log = logging.getLogger(__name__)
 
@@ -25,9 +26,12 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--other", required=True, metavar="MESH", help="the other reconstruction (OBJ/PLY, PIFu frame)")
     p.add_argument("--photo", required=True, metavar="PHOTO", help="the photo both were made from")
     p.add_argument("--mask", metavar="FILE", help="the person mask (default: the detector's)")
-    p.add_argument("--turntable", type=int, default=4, metavar="N", help="orbit frames of each")
+    p.add_argument("--turntable", type=bounded(int, max(1, TURNTABLE_FRAMES[0]), TURNTABLE_FRAMES[1], "frames",
+                                               example=4), default=4, metavar="N",
+                   help=f"orbit frames of each, {range_text(max(1, TURNTABLE_FRAMES[0]), TURNTABLE_FRAMES[1])}")
     p.add_argument("--size", type=image_size, default=(384, 512), metavar="WxH", help="size of each image")
-    p.add_argument("--spp", type=int, default=16, help="samples per pixel (denoised)")
+    p.add_argument("--spp", type=bounded(int, *SAMPLES_PER_PIXEL, "samples per pixel", example=16), default=16,
+                   help=f"samples per pixel (denoised), {range_text(*SAMPLES_PER_PIXEL)}")
     p.add_argument("--out", required=True, help="output folder")
     add_force(p, "the --out folder")
     return p

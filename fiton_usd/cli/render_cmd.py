@@ -6,8 +6,9 @@ import argparse
 import logging
 import sys
 
+from ..constants import FIELD_OF_VIEW_DEG, IMAGE_SIDE_PX, SAMPLES_PER_PIXEL, TURNTABLE_FRAMES
 from ..errors import InputError
-from ._args import add_force, image_size, subcommand, variant_selection
+from ._args import add_force, bounded, image_size, range_text, subcommand, variant_selection
 
 log = logging.getLogger(__name__)
 
@@ -23,18 +24,23 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="select a variant on the default prim (repeatable)")
     p.add_argument("--mute", action="append", default=[], metavar="STEP",
                    help="mute a build layer (e.g. stitch, materials) to see the stage before that step")
-    p.add_argument("--turntable", type=int, default=0, metavar="N",
-                   help="render an orbit of N frames and a contact sheet (0: one still)")
+    p.add_argument("--turntable", type=bounded(int, *TURNTABLE_FRAMES, "frames", example=24), default=0, metavar="N",
+                   help=f"render an orbit of N frames and a contact sheet, {range_text(*TURNTABLE_FRAMES)} "
+                        "(0: one still)")
     p.add_argument("--all-variants", action="store_true",
-                   help="a look: one still per outfit of its garment slots (at most 12) and a contact sheet")
-    p.add_argument("--size", type=image_size, default=(512, 512), metavar="WxH", help="image size in pixels")
-    p.add_argument("--spp", type=int, default=64, help="samples per pixel")
+                   help="a look: one still per outfit of its garment slots (at most 12) and a contact sheet; "
+                        "not with --turntable or a slot's --variant")
+    p.add_argument("--size", type=image_size, default=(512, 512), metavar="WxH",
+                   help=f"image size, {range_text(*IMAGE_SIDE_PX, 'pixels')} per side")
+    p.add_argument("--spp", type=bounded(int, *SAMPLES_PER_PIXEL, "samples per pixel", example=64), default=64,
+                   help=f"samples per pixel, {range_text(*SAMPLES_PER_PIXEL)}")
     p.add_argument("--denoise", action="store_true",
                    help="denoise with Intel Open Image Denoise (extra 'render': mitsuba-oidn)")
     p.add_argument("--exr", action="store_true", help="also write linear EXR frames")
     p.add_argument("--transparent", action="store_true", help="no floor or backdrop: RGBA PNGs")
     p.add_argument("--focus", choices=("body", "head"), default="body", help="what fills the frame")
-    p.add_argument("--fov", type=float, default=28.0, help="horizontal field of view, degrees")
+    p.add_argument("--fov", type=bounded(float, *FIELD_OF_VIEW_DEG, "degrees", example=28), default=28.0,
+                   help=f"horizontal field of view, {range_text(*FIELD_OF_VIEW_DEG, 'degrees')}")
     p.add_argument("--out", default="renders", help="output folder (frames are added; other files stay)")
     add_force(p, "frame files of the same name")
     return p
@@ -53,9 +59,14 @@ def run(args: argparse.Namespace) -> int:
     from ..render import RenderOptions, render_stage
     from ..render.render import render_outfits
 
-    if not 1.0 <= args.fov <= 120.0:
-        raise InputError(f"--fov {args.fov}: give 1 to 120 degrees")
     variants = dict(args.variant)
+    if args.all_variants:
+        from ..garments._types import SLOTS
+
+        slots = sorted(set(variants) & set(SLOTS))
+        if slots:
+            raise InputError(f"--all-variants renders every outfit; drop --variant {', '.join(slots)} "
+                             "(or render that outfit alone, without --all-variants)")
     if "clip" in variants and args.clip:
         raise InputError("give the clip once: --clip NAME or --variant clip=NAME")
     options = RenderOptions(width=args.size[0], height=args.size[1], spp=args.spp, time=args.time,
