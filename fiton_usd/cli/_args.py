@@ -39,7 +39,8 @@ def add_observation_inputs(p: argparse.ArgumentParser) -> None:
     """The options that stand in for the detector: ``--keypoints``, ``--mask``, ``--person``."""
     p.add_argument("--keypoints", metavar="FILE", help="OpenPose or COCO keypoint JSON instead of the detector")
     p.add_argument("--mask", metavar="FILE", help="person mask image instead of the detector's")
-    p.add_argument("--person", type=int, help="which person of a --keypoints file (default: the largest)")
+    p.add_argument("--person", type=int,
+                   help="which person of a --keypoints file (default: the largest; needs --keypoints)")
 
 
 def image_size(text: str) -> tuple[int, int]:

@@ -47,8 +47,6 @@ def run(args: argparse.Namespace) -> int:
                    "sources": obs.sources, "warnings": obs.warnings, "figures": obs.figures,
                    "focal_px": obs.photo.focal_px}
         (tmp / "observation.json").write_text(json.dumps(summary, indent=2) + "\n")
-    for w in obs.warnings:
-        print(f"warning: {w}")
     print(f"wrote {out}/: keypoints ({obs.sources.get('keypoints')}), mask ({obs.sources.get('mask', 'none')}), "
           f"face ({obs.sources.get('face', 'none')}), overlay.png")
     return 0

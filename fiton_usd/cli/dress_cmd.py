@@ -8,7 +8,8 @@ import time
 from pathlib import Path
 
 from ..errors import InputError
-from ._args import add_force, subcommand
+from ..names import prim_name_from
+from ._args import add_force, prim_name, subcommand
 
 log = logging.getLogger(__name__)
 
@@ -28,7 +29,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--out", help="the look to write (default: looks/AVATAR.usda)")
     p.add_argument("--method", default="surface", help=f"fitting method: {', '.join(METHODS)}")
     p.add_argument("--catalog", help="catalogue folder (default: $FITON_CATALOG or the repository's catalog/)")
-    p.add_argument("--name", help="the look's root prim (default: the --out file's stem)")
+    p.add_argument("--name", type=prim_name("--name", "look name"),
+                   help="the look's root prim, a USD prim name (default: the --out file's stem made one)")
     add_force(p, "the --out file")
     return p
 
@@ -54,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     avatar = Path(args.avatar)
     ids = _garment_ids(args.garments)
     out = Path(args.out) if args.out else Path("looks") / f"{avatar.stem}.usda"
+    args.name = args.name or prim_name_from(out.stem, fallback="look")  # 2024_look.usda → _2024_look
     check_output_file(out, "look", force=args.force, inputs=[avatar], recognise=layer_kind)  # before any work
     body = read_body(avatar)  # not an avatar: exit 2 before any garment is fitted
     loaded = {gid: get_garment(gid, args.catalog) for gid in ids}

@@ -9,8 +9,9 @@ import sys
 import time
 from pathlib import Path
 
+from ..constants import GARMENT_EDGE_CM
 from ..errors import InputError
-from ._args import add_force, subcommand
+from ._args import add_force, bounded, prim_name, range_text, subcommand
 
 log = logging.getLogger(__name__)
 
@@ -26,14 +27,16 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     build = subcommand(actions, "build", "drape a pattern on the template body and write the garment asset")
     build.add_argument("pattern", metavar="PATTERN", help="pattern file (JSON, cm)")
     build.add_argument("--out", help="asset folder (default: CATALOG/ID/)")
-    build.add_argument("--resolution", type=float, metavar="CM",
-                       help="target triangle edge length in cm (default: the pattern's)")
+    build.add_argument("--resolution", type=bounded(float, *GARMENT_EDGE_CM, "cm", example=1.5), metavar="CM",
+                       help=f"target triangle edge length, {range_text(*GARMENT_EDGE_CM, 'cm')} "
+                            "(default: the pattern's)")
     build.add_argument("--catalog", help="catalogue folder (default: $FITON_CATALOG or the repository's catalog/)")
     add_force(build, "an existing garment of the id, and what it learned from drapes")
 
     imp = subcommand(actions, "import", "import a garment mesh (OBJ, PLY, glTF, …) as a catalogue asset")
     imp.add_argument("mesh", metavar="MESH", help="the mesh file")
-    imp.add_argument("--id", required=True, help="garment id: asset and prim name, e.g. tshirt")
+    imp.add_argument("--id", required=True, type=prim_name("--id", "garment id"),
+                     help="garment id: asset and prim name (letters, digits, _), e.g. tshirt")
     imp.add_argument("--category", required=True, help="DeepFashion2 category, e.g. short_sleeve_top")
     imp.add_argument("--slot", required=True, help="look slot: top, bottom, full or outer")
     imp.add_argument("--units", choices=_UNITS, help="length unit of the mesh file (default: its metadata, "
@@ -70,8 +73,6 @@ def _build(args) -> int:
     pattern = Path(args.pattern)
     if not pattern.is_file():
         raise InputError(f"pattern {str(pattern)!r} does not exist")
-    if args.resolution is not None and not 0.2 <= args.resolution <= 20.0:
-        raise InputError(f"--resolution {args.resolution}: give 0.2 to 20 cm")
     garment_id = load_pattern(pattern).info.id
     check_garment_output(_out_dir(args, garment_id), garment_id, force=args.force)  # before the drape
     t0 = time.perf_counter()
