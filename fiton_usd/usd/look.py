@@ -1,14 +1,17 @@
 """Looks: an avatar dressed in fitted garments, one variant set per garment slot.
 
-A look ``looks/NAME.usda`` is one layer that references the avatar asset and
-composes to::
+A look is two layers: ``looks/NAME.usda`` (readable text: the variant sets, the
+garment prims and their references) and beside it ``looks/NAME.fitted.usdc``, a
+crate file with the fitted garments' heavy arrays (points, normals, skin
+influences), which each garment variant references. It composes to::
 
     /NAME                      Xform, kind assembly; references the avatar (relative path):
                                FitOnAvatarAPI, Character, the "clip" variant set come with it
       variant sets (strongest first) "full", "outer", "top", "bottom", each with "none"
       plus one variant per fitted garment of that slot; a garment variant holds
         Character/Garments/<slot>          Xform, kind group
-          <id>                             kind component, references the catalogue asset
+          <id>                             kind component, references NAME.fitted.usdc</<slot>/<id>>
+                                           (stronger) and the catalogue asset
             Cloth                          over: the fitted points (skeleton space, float32),
                                            normals, extent, UsdSkelBindingAPI, skel:joints (the
                                            joints this mesh uses, its own order),
@@ -38,10 +41,10 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdSkel, Vt
+from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt
 
-from .._atomic import atomic_write_text, check_output_file
-from ..errors import InputError
+from .._atomic import atomic_path, atomic_write_text, check_output_file
+from ..errors import InputError, RunFailedError
 from ..garments._types import SLOTS, BodySurface, FittedGarment
 from ._schemas import AVATAR_API
 from .avatar import vertex_normals
@@ -49,7 +52,8 @@ from .outputs import layer_kind
 
 log = logging.getLogger(__name__)
 
-__all__ = ["read_body", "write_look", "LOOK_SLOTS", "NO_GARMENT", "look_variants", "push_out_posed_garments"]
+__all__ = ["read_body", "write_look", "fitted_layer_path", "LOOK_SLOTS", "NO_GARMENT", "look_variants",
+           "push_out_posed_garments"]
 
 #: Variant sets of a look, strongest first: ``full`` must beat ``top`` and ``bottom``.
 LOOK_SLOTS = ("full", "outer", "top", "bottom")
@@ -57,6 +61,9 @@ LOOK_SLOTS = ("full", "outer", "top", "bottom")
 NO_GARMENT = "none"
 #: Slots a ``full`` garment deactivates.
 _EXCLUDED_BY_FULL = ("top", "bottom")
+#: The fitted-garment layer: ``NAME`` + this, and the ``step`` its customLayerData records.
+_FITTED_SUFFIX = ".fitted.usdc"
+_FITTED_STEP = "lookFitted"
 
 if set(LOOK_SLOTS) != set(SLOTS):  # pragma: no cover - a guard against the two lists drifting apart
     raise RuntimeError(f"LOOK_SLOTS {LOOK_SLOTS} and garments.SLOTS {SLOTS} disagree")
@@ -245,6 +252,22 @@ def _by_slot(fitted) -> dict[str, list[FittedGarment]]:
     return groups
 
 
+def fitted_layer_path(look_path: str | Path) -> Path:
+    """The crate layer beside the look ``look_path`` that holds its fitted garments (``NAME.fitted.usdc``)."""
+    look_path = Path(look_path)
+    return look_path.with_name(f"{look_path.stem}{_FITTED_SUFFIX}")
+
+
+def _fitted_layer_kind(path: Path) -> str | None:
+    """``"look"`` when ``path`` is a look's fitted-garment layer that fiton wrote, else None (output policy)."""
+    try:
+        layer = Sdf.Layer.OpenAsAnonymous(str(path))
+    except Tf.ErrorException:
+        return None
+    record = dict(layer.customLayerData or {}).get("fiton") if layer is not None else None
+    return "look" if record is not None and dict(record).get("step") == _FITTED_STEP else None
+
+
 def look_variants(stage: Usd.Stage) -> dict[str, list[str]]:
     """The look's slot variant sets on the default prim → their variant names (``none`` first)."""
     root = stage.GetDefaultPrim()
@@ -300,9 +323,13 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
             gid = f.garment.info.id
             if gid not in asset_files:
                 asset_files[gid] = get_garment(gid, catalog)[1]
+    # the fitted-garment layer beside it falls under the same policy (checked before anything is written)
+    fitted_path = fitted_layer_path(out_path)
+    check_output_file(fitted_path, kind="look", force=force, inputs=[avatar_path], recognise=_fitted_layer_kind)
     out_dir = out_path.parent
     out_dir.mkdir(parents=True, exist_ok=True)
 
+    fitted_layer = Sdf.Layer.CreateAnonymous(fitted_path.name)
     layer = Sdf.Layer.CreateAnonymous(".usda")
     layer.defaultPrim = name
     meta, source = layer.pseudoRoot, avatar.GetRootLayer().pseudoRoot
@@ -331,13 +358,20 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
             slot_prim.SetInfo("kind", Kind.Tokens.group)
             garment = _child(slot_prim, gid, Sdf.SpecifierDef)
             garment.SetInfo("kind", Kind.Tokens.component)
-            garment.referenceList.Prepend(Sdf.Reference(_relative(asset_files[gid], out_dir)))
-            figures[gid] = {"slot": slot, **_author_fitted_cloth(_child(garment, "Cloth"), f, skeleton_joints)}
+            # the fitted data (first: stronger) over the catalogue asset
+            held = _child(_child(fitted_layer.pseudoRoot, slot), gid)
+            garment.referenceList.prependedItems = [Sdf.Reference(f"./{fitted_path.name}", held.path),
+                                                    Sdf.Reference(_relative(asset_files[gid], out_dir))]
+            figures[gid] = {"slot": slot, **_author_fitted_cloth(_child(held, "Cloth"), f, skeleton_joints)}
         root.variantSelections[slot] = groups[slot][0].garment.info.id
     from .avatar import vt_dictionary
 
     layer.customLayerData = vt_dictionary({"fiton": {"step": "look", "avatar": _relative(avatar_path, out_dir),
                                                      "garments": figures}})
+    fitted_layer.customLayerData = vt_dictionary({"fiton": {"step": _FITTED_STEP, "look": out_path.name}})
+    with atomic_path(fitted_path) as tmp:
+        if not fitted_layer.Export(str(tmp)):
+            raise RunFailedError(f"USD could not write {str(fitted_path)!r}; nothing was replaced")
     atomic_write_text(out_path, layer.ExportToString(), **policy)
     log.info("wrote look %s with %d garments to %s", name, len(figures), out_path)
     return out_path
