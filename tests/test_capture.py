@@ -209,7 +209,7 @@ def test_detect_command_writes_its_files_and_refuses_empty_photos(rendered_perso
     out = tmp_path / "det"
     assert main(["detect", str(result.frames[0]), "--out", str(out)]) == 0
     assert {p.name for p in out.iterdir()} == {"keypoints.json", "mask.png", "face.json", "overlay.png",
-                                               "observation.json"}
+                                               "observation.json", ".fiton-output.json"}
     again = read_keypoints(out / "keypoints.json")  # the output reads back as --keypoints
     assert len(again) == 1
     blank = _write(tmp_path / "blank.png", np.full((300, 300, 3), 0.5, np.float32))
