@@ -8,7 +8,6 @@ confidence in [0, 1] (0: not seen). MediaPipe's 33 pose landmarks map onto it
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 
@@ -46,7 +45,8 @@ def _midpoints(kp: np.ndarray) -> np.ndarray:
     for mid, (a, b) in (("neck", ("left_shoulder", "right_shoulder")), ("mid_hip", ("left_hip", "right_hip"))):
         pa, pb = kp[index(a)], kp[index(b)]
         if pa[2] > 0 and pb[2] > 0:
-            kp[index(mid)] = [(pa[0] + pb[0]) / 2, (pa[1] + pb[1]) / 2, min(pa[2], pb[2])]
+            # halves first: the sum of two huge coordinates would overflow to inf
+            kp[index(mid)] = [pa[0] / 2 + pb[0] / 2, pa[1] / 2 + pb[1] / 2, min(pa[2], pb[2])]
     return kp
 
 
@@ -70,11 +70,33 @@ def from_mediapipe(landmarks: np.ndarray, width: int, height: int) -> np.ndarray
     return _midpoints(kp)
 
 
+def _flat_numbers(value, path: Path, where: str, sizes: tuple[int, ...]) -> np.ndarray:
+    """``value`` as a flat float64 array of one of ``sizes`` (0 allowed: nobody seen), finite."""
+    try:
+        flat = np.asarray(value, dtype=np.float64).ravel()
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise InputError(f"{path}: {where} is not a list of numbers ({str(value)[:60]!r}); "
+                         f"expected {' or '.join(map(str, sizes))} numbers x, y, confidence") from exc
+    if flat.size and flat.size not in sizes:
+        return flat
+    if not np.isfinite(flat).all():
+        raise InputError(f"{path}: {where} holds NaN or infinite values; give pixel coordinates and "
+                         "confidences (0 for an unseen keypoint)")
+    return flat
+
+
 def _people_from_json(data, path: Path) -> list[np.ndarray]:
     if isinstance(data, dict) and "people" in data:  # OpenPose
+        if not isinstance(data["people"], list):
+            raise InputError(f"{path}: 'people' is a {type(data['people']).__name__}, not a list of people "
+                             "(OpenPose writes {\"people\": [{\"pose_keypoints_2d\": [...]}, ...]})")
         people = []
-        for person in data["people"]:
-            flat = np.asarray(person.get("pose_keypoints_2d", []), dtype=np.float64)
+        for k, person in enumerate(data["people"]):
+            if not isinstance(person, dict):
+                raise InputError(f"{path}: people[{k}] is a {type(person).__name__}, not an object with "
+                                 "pose_keypoints_2d")
+            flat = _flat_numbers(person.get("pose_keypoints_2d", []), path, f"people[{k}].pose_keypoints_2d",
+                                 (75, 54))
             if flat.size == 75:
                 people.append(flat.reshape(25, 3))
             elif flat.size == 54:  # OpenPose COCO-18
@@ -89,8 +111,11 @@ def _people_from_json(data, path: Path) -> list[np.ndarray]:
     if isinstance(annotations, list) and annotations and isinstance(annotations[0], dict) \
             and "keypoints" in annotations[0]:  # COCO
         people = []
-        for ann in annotations:
-            flat = np.asarray(ann["keypoints"], dtype=np.float64)
+        for k, ann in enumerate(annotations):
+            if not isinstance(ann, dict) or "keypoints" not in ann:
+                raise InputError(f"{path}: annotations[{k}] is not an object with keypoints (COCO writes "
+                                 "{\"annotations\": [{\"keypoints\": [x, y, v, ...]}, ...]})")
+            flat = _flat_numbers(ann["keypoints"], path, f"annotations[{k}].keypoints", (51,))
             if flat.size != 51:
                 raise InputError(f"{path}: a COCO annotation has {flat.size} keypoint values; expected 51")
             pts = flat.reshape(17, 3)
@@ -105,15 +130,15 @@ def read_keypoints(path: str | Path) -> list[np.ndarray]:
     """Every person in an OpenPose (BODY_25 / COCO-18) or COCO-17 keypoint JSON, as BODY_25.
 
     Raises:
-        InputError: the file is missing, not JSON, or of neither layout.
+        InputError: the file is missing, not JSON, or of neither layout, or its keypoints are
+            not finite numbers.
     """
+    from ..jsonfile import read_json
+
     path = Path(path)
     if not path.is_file():
         raise InputError(f"keypoint file {str(path)!r} does not exist")
-    try:
-        data = json.loads(path.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"keypoint file {str(path)!r} is not JSON ({exc})") from exc
+    data = read_json(path, "keypoint file", "give an OpenPose (BODY_25 / COCO-18) or COCO keypoint JSON file")
     return _people_from_json(data, path)
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..imageio import linear_to_srgb
+from ..imageio import linear_to_srgb, read_pixels
 
 log = logging.getLogger(__name__)
 
@@ -74,28 +74,13 @@ def read_photo(path: str | Path) -> Photo:
     """Read ``path`` as an upright sRGB :class:`Photo`.
 
     Raises:
-        InputError: the file is missing, empty, truncated, not an image, or too
-            small (the message names the file).
+        InputError: the file is missing, empty, truncated, not an image, too small, or
+            declares a huge size (checked before decoding; the message names the file).
     """
     import OpenImageIO as oiio
 
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"photo {str(path)!r} does not exist")
-    if path.stat().st_size == 0:
-        raise InputError(f"photo {str(path)!r} is an empty file")
-    inp = oiio.ImageInput.open(str(path))
-    if inp is None:
-        raise InputError(f"photo {str(path)!r} is not an image OpenImageIO can read ({oiio.geterror().strip()})")
-    try:
-        spec = inp.spec()
-        data = inp.read_image(format=oiio.FLOAT)
-        error = inp.geterror()
-    finally:
-        inp.close()
-    if data is None or error:
-        raise InputError(f"photo {str(path)!r} is truncated or damaged ({error.strip() or 'no pixels'})")
-    pixels = np.asarray(data, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
+    pixels, spec = read_pixels(path, "photo")
     linear = spec.format.basetype in (oiio.FLOAT, oiio.HALF) and path.suffix.lower() == ".exr"
     if spec.nchannels in (1, 2):  # grey (+ alpha)
         grey = pixels[..., :1]
@@ -107,6 +92,10 @@ def read_photo(path: str | Path) -> Photo:
     pixels = pixels[..., :3]
     if linear:
         pixels = linear_to_srgb(pixels)
+    if not np.isfinite(pixels).all():  # a float TIFF / EXR can hold NaN or inf
+        log.warning("%s: %d non-finite pixel values read as black (NaN, -inf) or white (+inf)", path,
+                    int((~np.isfinite(pixels)).sum()))
+        pixels = np.nan_to_num(pixels, nan=0.0, posinf=1.0, neginf=0.0)
     pixels = orient(np.clip(pixels, 0.0, 1.0), spec.get_int_attribute("Orientation", 1))
     if min(pixels.shape[:2]) < MIN_SIDE:
         raise InputError(f"photo {str(path)!r} is {pixels.shape[1]}x{pixels.shape[0]} px; "

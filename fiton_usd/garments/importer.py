@@ -174,6 +174,7 @@ def import_garment(path, *, garment_id: str, category: str, slot: str, layer: in
     if body is None:
         body = template_body()
     raw = _READERS[ext](path)
+    _check_raw(path, raw)
     if len(raw.triangles) == 0:
         raise InputError(f"{str(path)!r}: no mesh (no triangles or polygons) in the file; "
                          "export the garment as a polygon mesh")
@@ -628,7 +629,11 @@ def _read_trimesh(path: Path) -> _RawMesh:
             transform, geom_name = loaded.graph[node]
             geom = loaded.geometry[geom_name]
             if isinstance(geom, trimesh.Trimesh) and len(geom.faces):
-                pieces.append((np.asarray(geom.vertices, dtype=np.float64) @ transform[:3, :3].T + transform[:3, 3],
+                vertices = np.asarray(geom.vertices, dtype=np.float64)
+                if vertices.ndim != 2 or vertices.shape[1] != 3:
+                    raise InputError(f"{str(path)!r}: geometry {geom_name!r} has vertices of shape {vertices.shape}, "
+                                     "not 3-D points; export the garment again")
+                pieces.append((vertices @ transform[:3, :3].T + transform[:3, 3],
                                np.asarray(geom.faces, dtype=np.int64)))
                 parts.append(str(node))
                 has_uv |= getattr(geom.visual, "uv", None) is not None
@@ -648,13 +653,30 @@ def _read_trimesh(path: Path) -> _RawMesh:
 
 def _read_usd(path: Path) -> _RawMesh:
     """Every visible, non-guide ``UsdGeom.Mesh`` of the stage, world transforms applied, in stage units."""
+    from pxr import Tf
+
+    try:
+        return _read_usd_meshes(path)
+    except Tf.ErrorException as exc:  # OpenUSD posts errors for damaged values (xformOps, arrays) as it reads
+        try:
+            reason = " ".join(re.sub(r"Error in '[^']*' at line \d+ in file \S+ : ", "", str(exc)).split())
+        except UnicodeDecodeError:
+            reason = "a damaged value"
+        raise InputError(f"{str(path)!r}: unreadable USD content ({reason}); check it with usdchecker "
+                         "or export the garment again") from exc
+
+
+def _read_usd_meshes(path: Path) -> _RawMesh:
     from pxr import Tf, Usd, UsdGeom
 
     try:
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as exc:
         # keep OpenUSD's own words, without its source locations
-        reason = " ".join(re.sub(r"Error in '[^']*' at line \d+ in file \S+ : ", "", str(exc)).split())
+        try:
+            reason = " ".join(re.sub(r"Error in '[^']*' at line \d+ in file \S+ : ", "", str(exc)).split())
+        except UnicodeDecodeError:  # OpenUSD quotes bytes of the damaged file that are not UTF-8
+            reason = "not a readable USD layer"
         raise InputError(f"{str(path)!r}: unreadable USD file ({reason}); check it with usdchecker") from exc
     if stage is None:
         raise InputError(f"{str(path)!r}: unreadable USD file; check it with usdchecker")
@@ -684,7 +706,7 @@ def _read_usd(path: Path) -> _RawMesh:
         pts = np.asarray(pts, dtype=np.float64)
         counts = np.asarray(counts, dtype=np.int64)
         indices = np.asarray(indices, dtype=np.int64)
-        if counts.sum() != len(indices) or indices.min() < 0 or indices.max() >= len(pts):
+        if counts.sum() != len(indices) or counts.min() < 0 or indices.min() < 0 or indices.max() >= len(pts):
             raise InputError(f"{str(path)!r}: mesh <{prim.GetPath()}> has faceVertexCounts summing to {counts.sum()} "
                              f"for {len(indices)} faceVertexIndices into {len(pts)} points; fix the export")
         tris = _fan(counts, indices)
@@ -701,6 +723,20 @@ def _read_usd(path: Path) -> _RawMesh:
     points, triangles = _concatenate(pieces)
     return _RawMesh(points=points, triangles=triangles, metres_per_unit=mpu, up_axis=up, parts=parts,
                     polygons_triangulated=polygons, has_uv=has_uv)
+
+
+def _check_raw(path: Path, raw: _RawMesh) -> None:
+    """Refuse what a reader returned from a damaged file: 2-D or non-finite points, bad triangle indices."""
+    points, triangles = raw.points, raw.triangles
+    if points.ndim != 2 or points.shape[1] != 3 or triangles.ndim != 2 or triangles.shape[1] != 3:
+        raise InputError(f"{str(path)!r}: the mesh has points of shape {points.shape} and faces of shape "
+                         f"{triangles.shape}; expected 3-D points (x y z) and polygons: export the garment again")
+    if not np.isfinite(points).all():
+        raise InputError(f"{str(path)!r}: {int((~np.isfinite(points)).any(axis=1).sum())} vertices have NaN or "
+                         "infinite coordinates; fix or export the garment again")
+    if triangles.size and (triangles.min() < 0 or triangles.max() >= len(points)):
+        raise InputError(f"{str(path)!r}: faces index vertices outside 0..{len(points) - 1}; "
+                         "the file is damaged: export the garment again")
 
 
 def _concatenate(pieces) -> tuple[np.ndarray, np.ndarray]:

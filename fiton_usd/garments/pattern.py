@@ -52,7 +52,6 @@ the field (``panels[2].edges[1].curve``) and the fix.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 from dataclasses import dataclass
@@ -82,6 +81,10 @@ STITCH_LENGTH_ATOL_CM = 1.0
 
 #: Edges shorter than this (cm) are degenerate: below a mesh resolution of ~1 cm they vanish.
 MIN_EDGE_CM = 0.5
+
+#: Largest magnitude of any number in a pattern: no length (cm), angle (degrees), stiffness
+#: or density comes near it, and geometry of larger values overflows float64 to inf.
+MAX_NUMBER = 1e9
 
 #: Points per Bézier edge for lengths, areas and intersection tests (sub-millimetre error at
 #: the curvatures of garment patterns).
@@ -262,8 +265,12 @@ class _Reader:
         return value
 
     def number(self, value, path: str, *, positive: bool = False, non_negative: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        if isinstance(value, bool) or not isinstance(value, int | float) or (
+                isinstance(value, float) and not math.isfinite(value)):
             raise self.fail(path, f"expected a number, got {value!r}")
+        if abs(value) > MAX_NUMBER:  # (an int of any size compares exactly; float() could overflow)
+            raise self.fail(path, f"{value!r} is out of range (|x| <= {MAX_NUMBER:g}); "
+                                  "give a value in the field's units")
         if positive and value <= 0:
             raise self.fail(path, f"must be positive, got {value!r}")
         if non_negative and value < 0:
@@ -311,15 +318,10 @@ def load_pattern(path: str | Path) -> Pattern:
         InputError: unreadable file, invalid JSON or an invalid pattern (the message names
             the file, the JSON path of the field and the fix).
     """
+    from ..jsonfile import read_json
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"cannot read pattern file {str(path)!r}: {exc.strerror}") from exc
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from exc
+    data = read_json(path, "pattern file", f"write the pattern as {FORMAT!r} JSON (see the catalogue's patterns)")
     return parse_pattern(data, str(path))
 
 

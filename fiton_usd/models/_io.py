@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import zipfile
+import zlib
 from importlib import resources
 from pathlib import Path
 
@@ -19,7 +20,7 @@ import scipy.sparse as sp
 from ..errors import ModelError, ModelFormatError
 from ._joint_names import FLAME_JOINTS, SMPL_JOINTS, SMPLH_JOINTS, SMPLX_JOINTS
 from ._model import BodyModel, HeadModel, ModelData
-from ._pickle import safe_load_pickle
+from ._pickle import EXPECTED_MODEL_FILES, MAX_ARRAY_BYTES, safe_load_pickle
 
 log = logging.getLogger(__name__)
 
@@ -29,6 +30,11 @@ OPEN_LICENCE = "CC0-1.0 (MakeHuman/MPFB2 assets, via the anny 0.6.2 wheel, Apach
 OFFICIAL_KEYS = ("v_template", "shapedirs", "J_regressor", "weights", "kintree_table", "f")
 _FAMILY_BY_JOINTS = {24: "smpl", 52: "smplh", 55: "smplx", 5: "flame"}
 _JOINT_NAMES = {"smpl": SMPL_JOINTS, "smplh": SMPLH_JOINTS, "smplx": SMPLX_JOINTS, "flame": FLAME_JOINTS}
+#: Largest total of uncompressed arrays read from an official ``.npz``, bytes: SMPL-X's
+#: (every array float64) is about 0.4 GB; more is a damaged file or a decompression bomb.
+MAX_NPZ_BYTES = 2**32
+#: Leading bytes of a zip archive (an ``.npz``) and of a pickle of protocol 2 or newer.
+_ZIP_MAGIC, _PICKLE_MAGIC = b"PK\x03\x04", b"\x80"
 #: Expression components stacked after the shape ones in official shapedirs.
 _EXPRESSION_SPLIT = {("smplx", 400): 300, ("smplx", 20): 10, ("flame", 400): 300, ("flame", 200): 100}
 
@@ -139,32 +145,88 @@ def load_open_head() -> HeadModel:
 
 
 # ---------------------------------------------------------------------- official files
+def _read_npz(path: Path) -> dict:
+    """The arrays of an ``.npz``, each ``.npy`` header checked against what its member holds before reading."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            members = [m for m in archive.infolist() if not m.is_dir()]
+            total = sum(m.file_size for m in members)
+            if total > MAX_NPZ_BYTES:
+                raise ModelFormatError(f"{path}: the archive unpacks to {total / 2**30:.3g} GB, more than any model "
+                                       f"({MAX_NPZ_BYTES // 2**30} GB); the file is damaged or not a model: "
+                                       f"use {EXPECTED_MODEL_FILES}")
+            for m in members:
+                _check_npy_header(archive, m, path)
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, ValueError, OSError, EOFError, KeyError,
+            NotImplementedError, MemoryError) as exc:
+        raise ModelFormatError(f"{path}: not a readable .npz archive ({type(exc).__name__}: {exc}); "
+                               f"expected {EXPECTED_MODEL_FILES}: download it again") from exc
+
+
+def _check_npy_header(archive: zipfile.ZipFile, member: zipfile.ZipInfo, path: Path) -> None:
+    """Refuse a member whose ``.npy`` header declares more data than the member holds (no allocation)."""
+    if not member.filename.endswith(".npy"):
+        return
+    with archive.open(member) as f:
+        version = np.lib.format.read_magic(f)
+        if version == (1, 0):
+            shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+        elif version == (2, 0):
+            shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+        else:  # version 3 (UTF-8 field names): numpy checks it as it reads
+            return
+        declared = int(np.prod(shape, dtype=object)) * dtype.itemsize
+        if declared > min(member.file_size, MAX_ARRAY_BYTES):
+            raise ModelFormatError(f"{path}: {member.filename} declares a {dtype} array of shape {shape} "
+                                   f"({declared} bytes) but holds {member.file_size} bytes; the file is truncated "
+                                   f"or damaged: download it again")
+
+
 def _read_official(path: Path) -> dict:
     suffix = path.suffix.lower()
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4)
+    except OSError as exc:
+        raise ModelError(f"cannot read model file {str(path)!r}: {exc.strerror or exc}") from exc
     if suffix == ".pkl":
+        if head == _ZIP_MAGIC:
+            raise ModelFormatError(f"{path}: is a zip archive (an .npz model?), not a pickle; rename it to .npz")
         obj = safe_load_pickle(path)
         if not isinstance(obj, dict):
-            raise ModelFormatError(f"{path}: the pickle holds a {type(obj).__name__}, not a model dict")
+            raise ModelFormatError(f"{path}: the pickle holds a {type(obj).__name__}, not a model dict; "
+                                   f"expected {EXPECTED_MODEL_FILES}")
         return obj
     if suffix == ".npz":
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                return {k: z[k] for k in z.files}
-        except (zipfile.BadZipFile, ValueError, OSError) as exc:
-            raise ModelFormatError(f"{path}: not a readable .npz archive ({exc})") from exc
-    raise ModelError(f"{path}: unknown model file type {suffix!r}; expected .pkl or .npz")
+        if head != _ZIP_MAGIC:
+            hint = "rename it to .pkl" if head.startswith(_PICKLE_MAGIC) else \
+                f"expected {EXPECTED_MODEL_FILES}: check the path, or download the file again"
+            raise ModelFormatError(f"{path}: not an .npz archive (a zip of .npy arrays); {hint}")
+        return _read_npz(path)
+    raise ModelError(f"{path}: unknown model file type {suffix!r}; expected {EXPECTED_MODEL_FILES}")
 
 
 def _array(d: dict, key: str, path: Path, ndim: int) -> np.ndarray:
     value = d[key]
     if sp.issparse(value):
+        rows, cols = value.shape
+        if rows * cols * 8 > MAX_ARRAY_BYTES:
+            raise ModelFormatError(f"{path}: key {key!r} is a {rows}x{cols} sparse matrix, too large for any model; "
+                                   "the file is damaged: download it again")
         value = value.toarray()
     try:
+        if np.iscomplexobj(value):
+            raise TypeError("complex numbers")
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise ModelFormatError(f"{path}: key {key!r} is not numeric ({type(value).__name__})") from exc
     if arr.ndim != ndim:
         raise ModelFormatError(f"{path}: key {key!r} must have {ndim} axes, got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ModelFormatError(f"{path}: key {key!r} holds NaN or infinite values; the file is damaged: "
+                               "download it again")
     return arr
 
 
@@ -216,20 +278,25 @@ def load_official(path: str | Path) -> BodyModel | HeadModel:
             shown = tuple("N" if w is None else w for w in want)
             raise ModelFormatError(f"{path}: {key} must have shape {shown}, got {arr.shape}")
     weights = checks["weights"][0]
-    parents = checks["kintree_table"][0][0].astype(np.int64)
+    parents = checks["kintree_table"][0][0].copy()
     parents[0] = -1
-    parents = np.where(parents > nj, -1, parents).astype(np.int32)
+    parents = np.where(parents > nj, -1, parents)  # a root is written as -1 or 2**32 - 1
     if np.any(parents[1:] >= np.arange(1, nj)):
         raise ModelFormatError(f"{path}: kintree_table lists a parent after its child")
+    if np.any(parents < -1) or np.any(parents != np.round(parents)):
+        raise ModelFormatError(f"{path}: kintree_table holds parents that are not joint indices "
+                               f"({parents.tolist()}); the file is damaged: download it again")
+    parents = parents.astype(np.int32)
     split = _EXPRESSION_SPLIT.get((family, shapedirs.shape[2]))
     expression_dirs = None
     if split is not None:
         shapedirs, expression_dirs = shapedirs[:, :, :split], shapedirs[:, :, split:]
     rowsum = weights.sum(axis=1, keepdims=True)
     skin = sp.csr_matrix(weights / np.where(rowsum > 0, rowsum, 1.0))
-    faces = checks["f"][0].astype(np.int32)
-    if faces.size and (faces.min() < 0 or faces.max() >= nv):
+    faces = checks["f"][0]
+    if faces.size and (faces.min() < 0 or faces.max() >= nv or np.any(faces != np.round(faces))):
         raise ModelFormatError(f"{path}: f indexes vertices outside 0..{nv - 1}")
+    faces = faces.astype(np.int32)
     data = ModelData(
         name=path.stem,
         family=family,

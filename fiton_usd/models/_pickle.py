@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import io
 import logging
+import math
 import pickle
 from pathlib import Path
 from typing import Any
@@ -21,7 +22,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import UnsafePickleError
+from ..errors import FitonError, ModelFormatError, UnsafePickleError
 
 try:  # numpy >= 2
     from numpy._core import multiarray as _multiarray
@@ -30,7 +31,21 @@ except ModuleNotFoundError:  # numpy 1.x
 
 log = logging.getLogger(__name__)
 
-__all__ = ["safe_load_pickle", "safe_loads_pickle"]
+__all__ = ["safe_load_pickle", "safe_loads_pickle", "MAX_ARRAY_BYTES", "EXPECTED_MODEL_FILES"]
+
+#: Largest array a model file may hold or ask for, bytes. The largest official array,
+#: SMPL-X's posedirs (10,475 × 3 × 486 float64), is 122 MB; a file asking for more (an
+#: ``ndarray(shape)`` call in a pickle, a sparse matrix's shape) is refused before allocating.
+MAX_ARRAY_BYTES = 2**31
+
+#: What a model file is, for messages about files that are not one.
+EXPECTED_MODEL_FILES = ("an official SMPL / SMPL-H / SMPL-X (.pkl or .npz) or FLAME (.pkl) model file, "
+                        "as downloaded from its website")
+
+#: What the unpickler raises on bytes that are not a pickle, a damaged pickle, or state our
+#: stand-ins cannot take (UnsafePickleError, a refused global, is raised as it is).
+_NOT_A_PICKLE = (pickle.UnpicklingError, EOFError, ValueError, TypeError, KeyError, IndexError, AttributeError,
+                 OverflowError, MemoryError, RecursionError)
 
 
 class _Recorded:
@@ -71,6 +86,40 @@ def _newobj(cls: type, *args: Any) -> Any:
     return cls(*args)
 
 
+def _array_bytes(shape: Any, dtype: Any) -> int:
+    """Bytes of an array of ``shape`` and ``dtype`` as a pickle describes them (Python ints: no overflow)."""
+    dims = (shape,) if isinstance(shape, int) else tuple(shape)
+    return math.prod(int(n) for n in dims) * np.dtype(dtype).itemsize
+
+
+def _refuse_huge(shape: Any, dtype: Any) -> None:
+    size = _array_bytes(shape, dtype)
+    if size > MAX_ARRAY_BYTES:
+        raise ModelFormatError(f"the pickle asks for an array of shape {shape!r} ({size / 2**30:.3g} GB), more "
+                               f"than any model holds ({MAX_ARRAY_BYTES // 2**30} GB); the file is damaged or "
+                               f"not a model: use {EXPECTED_MODEL_FILES}")
+
+
+class _Ndarray(np.ndarray):
+    """``numpy.ndarray`` as the pickle names it: a call that would allocate is size-capped first.
+
+    Numpy's own pickles pass the class to ``_reconstruct`` (mapped back to ``numpy.ndarray``
+    there); a pickle that calls it, ``ndarray(shape)``, gets a plain array, refused above
+    :data:`MAX_ARRAY_BYTES`.
+    """
+
+    def __new__(cls, shape: Any, dtype: Any = float, buffer: Any = None, *args: Any, **kwargs: Any) -> np.ndarray:
+        if buffer is None:
+            _refuse_huge(shape, dtype)
+        return np.ndarray(shape, dtype, buffer, *args, **kwargs)
+
+
+def _array_reconstruct(subtype: Any, shape: Any, dtype: Any) -> np.ndarray:
+    """numpy's ``_reconstruct`` (an empty array that ``__setstate__`` then fills), size-capped."""
+    _refuse_huge(shape, dtype)
+    return _multiarray._reconstruct(np.ndarray if subtype is _Ndarray else subtype, shape, dtype)
+
+
 def _encode(text: str, encoding: str = "utf-8") -> bytes:
     """``_codecs.encode`` as protocol-2 pickles use it for bytes: text codecs only."""
     if encoding.lower().replace("_", "-") not in ("latin1", "latin-1", "utf-8", "utf8", "ascii"):
@@ -86,14 +135,14 @@ _ALLOWED: dict[tuple[str, str], Any] = {
     ("__builtin__", "object"): object,
     ("builtins", "object"): object,
     ("_codecs", "encode"): _encode,
-    ("numpy", "ndarray"): np.ndarray,
+    ("numpy", "ndarray"): _Ndarray,
     ("numpy", "dtype"): np.dtype,
     ("chumpy.ch", "Ch"): _Chumpy,
     ("chumpy.reordering", "Select"): _Chumpy,
     ("chumpy.reordering", "transpose"): _Chumpy,
 }
 for _module in ("numpy.core.multiarray", "numpy._core.multiarray"):
-    _ALLOWED[(_module, "_reconstruct")] = _multiarray._reconstruct
+    _ALLOWED[(_module, "_reconstruct")] = _array_reconstruct
     _ALLOWED[(_module, "scalar")] = _multiarray.scalar
 for _fmt in _SPARSE_FORMATS:
     _cls = _sparse_class(_fmt)
@@ -142,9 +191,24 @@ def _convert(obj: Any) -> Any:
 
 
 def safe_loads_pickle(data: bytes, source: str = "<bytes>") -> Any:
-    """Unpickle ``data`` with the allow-list above; see the module docstring."""
-    obj = _RestrictedUnpickler(io.BytesIO(data), source).load()
-    return _convert(obj)
+    """Unpickle ``data`` with the allow-list above; see the module docstring.
+
+    Raises:
+        UnsafePickleError: the pickle names a global outside the allow-list.
+        ModelFormatError: ``data`` is not a pickle, is truncated or damaged, or asks for an
+            array larger than :data:`MAX_ARRAY_BYTES` (the message names ``source``).
+    """
+    try:
+        return _convert(_RestrictedUnpickler(io.BytesIO(data), source).load())
+    except FitonError as exc:
+        if source in str(exc):
+            raise
+        raise type(exc)(f"{source}: {exc}") from exc
+    except _NOT_A_PICKLE as exc:
+        raise ModelFormatError(
+            f"{source}: not a model file: it cannot be read as a pickle ({type(exc).__name__}: {exc}); "
+            f"expected {EXPECTED_MODEL_FILES}: check the path, or download the file again"
+        ) from exc
 
 
 def safe_load_pickle(path: str | Path) -> Any:
@@ -152,6 +216,7 @@ def safe_load_pickle(path: str | Path) -> Any:
 
     Raises:
         UnsafePickleError: the pickle names a global outside the allow-list.
+        ModelFormatError: see :func:`safe_loads_pickle`.
     """
     path = Path(path)
     return safe_loads_pickle(path.read_bytes(), str(path))

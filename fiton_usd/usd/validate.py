@@ -402,7 +402,10 @@ def open_stage(path: str | Path) -> Usd.Stage:
     try:
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as exc:
-        detail = str(exc).strip().splitlines()[-1].rsplit(" : ", 1)[-1].strip("'")
+        try:
+            detail = str(exc).strip().splitlines()[-1].rsplit(" : ", 1)[-1].strip("'")
+        except UnicodeDecodeError:  # OpenUSD quotes bytes of the damaged file that are not UTF-8
+            detail = "not a readable USD layer"
         raise InputError(f"cannot open stage {str(path)!r}: {detail} (is it a USD file?)") from exc
     if stage is None:
         raise InputError(f"cannot open stage {str(path)!r}")
