@@ -146,8 +146,7 @@ def test_avatar_command_writes_and_reports(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["avatar", "--name", "9lives"], "not a valid USD prim name"),
-    (["avatar", "--name", "X", "--phenotype", "height=3.5m"], "outside"),
+    (["avatar", "--name", "X", "--phenotype", "height=3.5m"], "height must be"),  # names: test_cli_errors
     (["avatar", "--name", "X", "--model", "open-head"], "needs a body model"),
     (["avatar", "--name", "X", "--skin-tone", "2,0,0"], "three values in [0, 1]"),
 ])
