@@ -99,6 +99,10 @@ SLOT_TOP_EDGE_BAND = {
     "bottom": (0.468, 0.68),
 }
 
+#: Most points, face counts or face indices read per mesh: a simulation-ready garment has
+#: 10^4-10^6 vertices; a count beyond this is a damaged array size in the file.
+MAX_MESH_ELEMENTS = 50_000_000
+
 #: File extensions → reader name (see ``_READERS``).
 SUPPORTED_EXTENSIONS = (".obj", ".glb", ".gltf", ".usd", ".usda", ".usdc", ".usdz")
 
@@ -669,6 +673,9 @@ def _read_usd(path: Path) -> _RawMesh:
 def _read_usd_meshes(path: Path) -> _RawMesh:
     from pxr import Tf, Usd, UsdGeom
 
+    from ..usd.crate import check_crate_file
+
+    check_crate_file(path)
     try:
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as exc:
@@ -703,6 +710,10 @@ def _read_usd_meshes(path: Path) -> _RawMesh:
         if pts is None or counts is None or indices is None or len(pts) == 0 or len(counts) == 0:
             log.info("%s: mesh <%s> has no points or faces; skipped", path, prim.GetPath())
             continue
+        sizes = (len(pts), len(counts), len(indices))
+        if max(sizes) > MAX_MESH_ELEMENTS:  # a damaged array size: refuse before touching the array
+            raise InputError(f"{str(path)!r}: mesh <{prim.GetPath()}> declares {max(sizes)} points or face "
+                             f"entries (at most {MAX_MESH_ELEMENTS} are read); the file is damaged: export it again")
         pts = np.asarray(pts, dtype=np.float64)
         counts = np.asarray(counts, dtype=np.int64)
         indices = np.asarray(indices, dtype=np.int64)

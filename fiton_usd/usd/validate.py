@@ -399,6 +399,9 @@ def open_stage(path: str | Path) -> Usd.Stage:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"stage {str(path)!r} does not exist")
+    from .crate import check_crate_file
+
+    check_crate_file(path)
     try:
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as exc:
