@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     policy = {"kind": "comparison", "force": args.force,
-              "inputs": [args.avatar, args.other, args.photo, args.mask]}
+              "inputs": [args.avatar, args.other, args.photo, args.mask, args.fit]}
     check_output_folder(out, **policy)  # before any work
     stage_path = Path(args.avatar)
     report = Path(args.fit) if args.fit else stage_path.parent / "fit.json"

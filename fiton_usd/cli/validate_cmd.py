@@ -20,6 +20,12 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--strict", action="store_true", help="warnings fail the check too")
     p.add_argument("--dump-rules", action="store_true", help="list the rules that run, and exit")
     p.add_argument("--json", action="store_true", help="print findings as JSON")
+    p.add_argument("--variants", action="store_true",
+                   help="the Omniverse Asset Validator checks every combination of the variant sets (a look's "
+                        "outfits and clips: seconds to a minute); without it, the authored selection")
+    p.add_argument("--no-asset-validator", dest="asset_validator", action="store_false",
+                   help="only USD's validators and fiton's rules (the Omniverse Asset Validator, when installed "
+                        "with the 'validate' extra, runs by default)")
     return p
 
 
@@ -34,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.stage:
         raise InputError("give the STAGE to validate (or --dump-rules)")
     stage = open_stage(args.stage)
-    findings = validate_stage(stage)
+    findings = validate_stage(stage, asset_validator=args.asset_validator, variants=args.variants)
     failing = [f for f in findings if f.severity == "error" or (args.strict and f.severity == "warning")]
     if args.json:
         json.dump({"stage": args.stage, "passed": not failing,

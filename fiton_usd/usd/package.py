@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import shutil
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -41,6 +42,7 @@ def _selection_layer(stage_path: Path, root: str, selections: Mapping[str, str],
     layer.subLayerPaths = [str(stage_path.resolve())]
     source = Sdf.Layer.FindOrOpen(str(stage_path))
     layer.defaultPrim = source.defaultPrim
+    layer.customLayerData = source.customLayerData  # fiton's record: the package is known as fiton's
     for key in ("upAxis", "metersPerUnit"):
         if key in source.pseudoRoot.ListInfoKeys():
             layer.pseudoRoot.SetInfo(key, source.pseudoRoot.GetInfo(key))
@@ -86,13 +88,17 @@ def package_usdz(stage_path: str | Path, out: str | Path, *, arkit: bool = False
         prepare_stage(stage_path, variants=variants)  # checks names, listing the valid ones
     with usd_write_errors(out), tempfile.TemporaryDirectory() as scratch, \
             atomic_path(out, suffix=".usdz", **policy) as tmp:
+        # packaged under its own name (the packagers make prim paths of it), then moved in atomically
+        package = Path(scratch) / "package" / out.name
+        package.parent.mkdir()
         if arkit:
             source = _selection_layer(stage_path, str(stage.GetDefaultPrim().GetPath()), variants or {},
                                       Path(scratch))
-            ok = UsdUtils.CreateNewARKitUsdzPackage(Sdf.AssetPath(str(source)), str(tmp))
+            ok = UsdUtils.CreateNewARKitUsdzPackage(Sdf.AssetPath(str(source)), str(package))
         else:
-            ok = UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(stage_path)), str(tmp))
+            ok = UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(stage_path)), str(package))
         if not ok:
             raise FitonError(f"USD could not package {str(stage_path)!r} into {str(out)!r}")
-        findings = usdz_findings(tmp)
+        findings = usdz_findings(package)
+        shutil.copyfile(package, tmp)
     return findings
