@@ -162,7 +162,7 @@ def test_avatar_command_stitches_a_head(tmp_path, capsys):
                  "--out", str(out), "--texture-size", "32"]) == 0
     assert "56 joints" in capsys.readouterr().out
     assert main(["avatar", "--expression", "jawOpen=1", "--name", "Lu2", "--out", str(tmp_path / "x")]) == 2
-    assert "need --head" in capsys.readouterr().err
+    assert "needs --head" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
 
 

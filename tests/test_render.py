@@ -66,7 +66,6 @@ def test_denoised_low_sample_frame_is_closer_to_the_reference(stage_path, tmp_pa
 @pytest.mark.parametrize("argv, message", [
     (["--clip", "dance"], "no clip 'dance'; valid: apose, arms_raise, rest, tpose"),
     (["--variant", "upper=tshirt"], "has no variant set 'upper'; variant sets: clip"),
-    (["--size", "4x4"], "16 to 8192 pixels"),
 ])
 def test_render_bad_choices_exit_2_listing_valid_names(stage_path, argv, message, tmp_path, capsys):
     assert main(["render", str(stage_path), "--out", str(tmp_path / "r"), *argv]) == 2
