@@ -80,6 +80,8 @@ def write_error(exc: OSError, path: str | os.PathLike, what: str = "write", *,
 
     ``own_path``: name ``path`` rather than the file the error names (a temporary sibling of it).
     """
+    # a full or read-only disk is the output's problem, whichever file the call was at
+    own_path = own_path or exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS)
     where = path if own_path or not exc.filename else exc.filename
     reason = exc.strerror or str(exc)
     if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):

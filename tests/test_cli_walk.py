@@ -28,15 +28,16 @@ from fiton_usd.imageio import write_image
 REPO = Path(__file__).resolve().parents[1]
 PHOTO = REPO / "catalog" / "samples" / "synthetic_01.png"
 
+#: The detection of the photo, standing in for the detector.
+OBSERVED = ["--keypoints", "det/keypoints.json", "--mask", "det/mask.png"]
+
 #: (name, what it writes, argv with OUT for the output path). "folder": replaced whole; "file": one file;
 #: "frames": files added to a folder.
 WRITERS = [
     ("mesh", "file", ".obj", lambda s, out: ["mesh", "--out", out]),
     ("avatar", "folder", "", lambda s, out: ["avatar", "--name", "W", "--texture-size", "16", "--out", out]),
-    ("build", "folder", "", lambda s, out: ["build", str(s / "photo.png"), "--keypoints", str(s / "det/keypoints.json"),
-                                            "--mask", str(s / "det/mask.png"), "--out", out]),
-    ("detect", "folder", "", lambda s, out: ["detect", str(s / "photo.png"), "--keypoints", str(s / "det/keypoints.json"),
-                                             "--mask", str(s / "det/mask.png"), "--out", out]),
+    ("build", "folder", "", lambda s, out: ["build", str(s / "photo.png"), *OBSERVED, "--out", out]),
+    ("detect", "folder", "", lambda s, out: ["detect", str(s / "photo.png"), *OBSERVED, "--out", out]),
     ("compare", "folder", "", lambda s, out: ["compare", "--avatar", str(s / "avatars/Pia/Pia.usda"), "--other",
                                               str(s / "mine.obj"), "--photo", str(s / "photo.png"), "--out", out]),
     ("render", "frames", "", lambda s, out: ["render", str(s / "avatars/Pia/Pia.usda"), "--size", "16",

@@ -14,9 +14,9 @@ from fiton_usd.errors import InputError
 from fiton_usd.garments import ClothMesh, Fabric, Garment, GarmentInfo
 from fiton_usd.imageio import write_image
 from fiton_usd.usd.garment import get_garment, list_garments, read_garment, write_garment
+from fiton_usd.usd.validate import validate_stage
 
 CATALOG = Path(__file__).resolve().parents[1] / "catalog"
-from fiton_usd.usd.validate import validate_stage
 
 
 def tube_garment(garment_id="tshirt", *, slot="top", category="short_sleeve_top", layer=0, around=16, along=6,

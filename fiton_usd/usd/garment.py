@@ -40,10 +40,12 @@ from ..errors import InputError, RunFailedError
 from ..garments._types import CATEGORIES, SLOTS, ClothMesh, DrapeCorrection, Fabric, Garment, GarmentInfo
 from ._schemas import GARMENT_API
 from .avatar import compact_indexed, vertex_normals, vt_dictionary
+from .outputs import usd_write_errors
 
 log = logging.getLogger(__name__)
 
-__all__ = ["write_garment", "check_garment_output", "trained_data", "read_garment", "read_garment_info", "list_garments", "get_garment",
+__all__ = ["write_garment", "check_garment_output", "trained_data",
+           "read_garment", "read_garment_info", "list_garments", "get_garment",
            "catalog_dir", "garment_asset_path", "garment_data_path", "CATALOG_ENV"]
 
 #: Environment variable overriding the catalogue folder.
@@ -313,7 +315,7 @@ def write_garment(garment: Garment, out_dir: str | Path, *, force: bool = False)
     del stage  # the sublayer path becomes the file's, relative to the root layer
     root_layer.subLayerPaths = [f"./{data_path.name}"]
     path = garment_asset_path(out_dir, info.id)
-    with atomic_path(data_path) as tmp:
+    with usd_write_errors(data_path), atomic_path(data_path) as tmp:
         if not data_layer.Export(str(tmp)):
             raise RunFailedError(f"USD could not write {str(data_path)!r}; nothing was replaced")
     atomic_write_text(path, root_layer.ExportToString())

@@ -48,7 +48,7 @@ from ..errors import InputError, RunFailedError
 from ..garments._types import SLOTS, BodySurface, FittedGarment
 from ._schemas import AVATAR_API
 from .avatar import vertex_normals
-from .outputs import layer_kind
+from .outputs import layer_kind, usd_write_errors
 
 log = logging.getLogger(__name__)
 
@@ -369,7 +369,7 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
     layer.customLayerData = vt_dictionary({"fiton": {"step": "look", "avatar": _relative(avatar_path, out_dir),
                                                      "garments": figures}})
     fitted_layer.customLayerData = vt_dictionary({"fiton": {"step": _FITTED_STEP, "look": out_path.name}})
-    with atomic_path(fitted_path) as tmp:
+    with usd_write_errors(fitted_path), atomic_path(fitted_path) as tmp:
         if not fitted_layer.Export(str(tmp)):
             raise RunFailedError(f"USD could not write {str(fitted_path)!r}; nothing was replaced")
     atomic_write_text(out_path, layer.ExportToString(), **policy)
