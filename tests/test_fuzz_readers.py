@@ -108,12 +108,9 @@ _WATCH = _WriteWatch()
 sys.addaudithook(_WATCH)
 
 
-HANG_LOG = Path(tempfile.gettempdir()) / f"fiton-fuzz-hang-{os.getpid()}.log"
-
-
 @functools.cache
-def _hang_log():
-    return open(HANG_LOG, "w")  # noqa: SIM115 - open for the life of the process, for faulthandler
+def _hang_log(scratch: Path):
+    return open(scratch / "hang.log", "w")  # noqa: SIM115 - open for the life of the process, for faulthandler
 
 
 def _on_alarm(signum, frame):
@@ -139,10 +136,10 @@ def check_reader(scratch: Path, name: str, content: bytes, read) -> None:
         before = _snapshot(folder)
         cwd = os.getcwd()
         previous = signal.signal(signal.SIGALRM, _on_alarm)
-        # C code that never returns: the process is ended with every thread's traceback in HANG_LOG,
-        # beside a copy of the file that hung (pytest's capture would swallow stderr)
-        HANG_LOG.with_suffix(".input").write_bytes(content)
-        faulthandler.dump_traceback_later(3 * HARD_LIMIT_S, exit=True, file=_hang_log())
+        # C code that never returns: the process is ended with every thread's traceback in
+        # SCRATCH/hang.log, beside a copy of the file (pytest's capture would swallow stderr)
+        (scratch / "hang.input").write_bytes(content)
+        faulthandler.dump_traceback_later(3 * HARD_LIMIT_S, exit=True, file=_hang_log(scratch))
         signal.setitimer(signal.ITIMER_REAL, HARD_LIMIT_S)
         os.chdir(folder)
         _WATCH.seen.clear()
@@ -275,15 +272,15 @@ def _mutate_node(draw, node):
         key = draw(st.sampled_from(list(node) if isinstance(node, dict) else list(range(len(node)))))
         del node[key]
         return node
-    if how == "grow" and isinstance(node, list) and node:
+    if how == "grow" and isinstance(node, list) and node and len(json.dumps(node)) < 100_000:
         return node + node[: draw(st.integers(1, len(node)))]
     if how == "grow" and isinstance(node, dict):
         node[draw(st.text(max_size=6))] = draw(json_values)
         return node
-    if how == "wrap":
+    if how == "wrap" and len(json.dumps(node)) < 100_000:
         return [node] if draw(st.booleans()) else {"value": node}
-    if how == "huge_list":
-        return [node] * draw(st.integers(100, 3000))
+    if how == "huge_list":  # of scalars, so repeated mutations cannot multiply sizes
+        return [draw(json_scalars)] * draw(st.integers(100, 3000))
     if how == "swap_type":
         return json.dumps(node) if draw(st.booleans()) else None
     return draw(json_values)
