@@ -68,10 +68,10 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    from .._atomic import check_output_folder
     from ..assemble import assemble_avatar, body_avatar
     from ..assemble.texture import DEFAULT_SKIN_TONE
     from ..models import BodyModel, load
-    from .._atomic import check_output_folder
     from ..usd import write_avatar
     from ..usd.outputs import avatar_folder_kind
 

@@ -46,8 +46,8 @@ def _garment_ids(text: str) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..usd.garment import get_garment
     from .._atomic import check_output_file
+    from ..usd.garment import get_garment
     from ..usd.look import read_body, write_look
     from ..usd.outputs import layer_kind
 

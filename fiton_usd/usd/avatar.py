@@ -41,7 +41,6 @@ from scipy.spatial.transform import Rotation
 from .. import __version__
 from .._atomic import atomic_directory
 from ..assemble import Avatar, MeshPart
-from ..errors import InputError
 from ..imageio import write_image
 from ._schemas import AVATAR_API
 from .outputs import avatar_folder_kind, usd_write_errors
