@@ -66,7 +66,8 @@ _common = dict(deadline=DEADLINE_MS, print_blob=True,
                                       HealthCheck.data_too_large, HealthCheck.filter_too_much])
 settings.register_profile("fiton-fuzz-fast", max_examples=FAST_EXAMPLES, **_common)
 settings.register_profile("fiton-fuzz-eval", max_examples=EVAL_EXAMPLES, **_common)
-_profile = settings.get_profile(f"fiton-fuzz-{os.environ.get('FITON_FUZZ', 'fast')}")
+PROFILE = os.environ.get("FITON_FUZZ", "fast")
+_profile = settings.get_profile(f"fiton-fuzz-{PROFILE}")
 if os.environ.get("FITON_FUZZ_EXAMPLES"):
     _profile = settings(_profile, max_examples=int(os.environ["FITON_FUZZ_EXAMPLES"]))
 FUZZ = _profile
@@ -564,6 +565,22 @@ def test_gltf_garments_of_any_content_import_or_raise_fiton_errors(scratch, data
     check_reader(scratch, name, content, _import(garment_body()))
 
 
+def crate_mutations():
+    """Damaged crate (``.usdc``) files: a broken table of contents always; byte flips inside the
+    sections only in the eval profile, because OpenUSD's crate reader can spend tens of seconds
+    and gigabytes on some of them (a flipped count of a compressed array) before it fails, which
+    fiton cannot guard from outside OpenUSD (see the report of issue 11, item 6)."""
+    seed = usdc_seed()
+    (toc,) = struct.unpack_from("<q", seed, 16)
+    damaged_toc = st.one_of(
+        st.integers(0, len(seed) - 1).map(lambda n: seed[:n]),
+        st.integers(-2**63, 2**63 - 1).map(lambda v: seed[:16] + struct.pack("<q", v) + seed[24:]),
+        st.tuples(st.integers(toc, len(seed) - 1), st.integers(0, 255)).map(lambda e: bytes(_apply_flips(seed, [e]))),
+        _splices(seed),
+    )
+    return st.one_of(damaged_toc, byte_mutations(seed)) if PROFILE == "eval" else damaged_toc
+
+
 @FUZZ
 @given(data=st.data())
 def test_usd_garments_of_any_content_import_or_raise_fiton_errors(scratch, data):
@@ -572,8 +589,7 @@ def test_usd_garments_of_any_content_import_or_raise_fiton_errors(scratch, data)
         st.tuples(st.just("garment.usda"), token_mutations(text)),
         st.tuples(st.just("garment.usda"), token_mutations(text)),
         st.tuples(st.just("garment.usda"), byte_mutations(text.encode())),
-        st.tuples(st.just("garment.usdc"), byte_mutations(usdc_seed())),
-        st.tuples(st.sampled_from(["garment.usd", "garment.usdz"]), byte_mutations(usdc_seed())),
+        st.tuples(st.sampled_from(["garment.usdc", "garment.usd", "garment.usdz"]), crate_mutations()),
     ))
     check_reader(scratch, name, content, _import(garment_body()))
 
@@ -749,7 +765,7 @@ def test_stage_files_of_any_content_open_or_raise_fiton_errors(scratch, data):
     seeds = stage_seeds()
     name = data.draw(st.sampled_from(sorted(seeds) + ["stage.usd"]))
     seed = seeds.get(name, seeds["stage.usdc"])
-    choices = [byte_mutations(seed)]
+    choices = [crate_mutations() if name in ("stage.usdc", "stage.usd") else byte_mutations(seed)]
     if name == "stage.usda":
         choices.append(token_mutations(seed.decode()))
         choices.append(st.just(b"#usda 1.0\n(\n    subLayers = [@/etc/passwd@, @missing.usda@]\n)\n"))

@@ -369,6 +369,8 @@ def consistent_winding(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         root = int(np.flatnonzero(piece == label)[0])
         visit, parent = breadth_first_order(graph, root, directed=False, return_predecessors=True)
         child = visit[1:]
+        if len(child) == 0:  # a piece of one triangle: nothing to agree with
+            continue
         must_flip = np.asarray(graph[parent[child], child]).ravel() == 2
         # in walk order, so each parent is settled before its children
         for c, p, m in zip(child, parent[child], must_flip, strict=True):
