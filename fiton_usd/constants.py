@@ -66,3 +66,14 @@ FIELD_OF_VIEW_DEG = (1.0, 120.0)
 #: Triangle edge length of a garment mesh, cm: under 0.2 cm the cloth step takes hours,
 #: over 20 cm a sleeve is a few triangles.
 GARMENT_EDGE_CM = (0.2, 20.0)
+
+#: The child process that reads a user's crate stage first (``usd.probe``) may take this long (s),
+#: plus :data:`USD_PROBE_SECONDS_PER_MB` per MB of the file: the demo's assets read in 0.3-0.6 s,
+#: a damaged count makes OpenUSD spend 12-20 s before it fails.
+USD_PROBE_SECONDS = 4.0
+USD_PROBE_SECONDS_PER_MB = 0.1
+
+#: Address space of that child (bytes), plus :data:`USD_PROBE_MEMORY_PER_BYTE` times the file's size:
+#: Python with pxr maps about 0.5 GiB; a damaged count asks OpenUSD for gigabytes.
+USD_PROBE_MEMORY_BYTES = 2 << 30
+USD_PROBE_MEMORY_PER_BYTE = 32

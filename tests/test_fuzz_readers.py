@@ -48,6 +48,7 @@ from conftest import FLAME_PARENTS, SMPL_PARENTS, synthetic_layout, write_offici
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+import fiton_usd.usd  # noqa: F401  (registers the garment importer's USD reader)
 from fiton_usd.errors import FitonError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -566,10 +567,9 @@ def test_gltf_garments_of_any_content_import_or_raise_fiton_errors(scratch, data
 
 
 def crate_mutations():
-    """Damaged crate (``.usdc``) files: a broken table of contents always; byte flips inside the
-    sections only in the eval profile, because OpenUSD's crate reader can spend tens of seconds
-    and gigabytes on some of them (a flipped count of a compressed array) before it fails, which
-    fiton cannot guard from outside OpenUSD (see the report of issue 11, item 6)."""
+    """Damaged crate (``.usdc``) files: a broken table of contents, and byte flips anywhere (a
+    flipped count of a compressed array once made OpenUSD spend tens of seconds and gigabytes
+    before failing; the readers now read crate stages in a limited child process first)."""
     seed = usdc_seed()
     (toc,) = struct.unpack_from("<q", seed, 16)
     damaged_toc = st.one_of(
@@ -578,7 +578,7 @@ def crate_mutations():
         st.tuples(st.integers(toc, len(seed) - 1), st.integers(0, 255)).map(lambda e: bytes(_apply_flips(seed, [e]))),
         _splices(seed),
     )
-    return st.one_of(damaged_toc, byte_mutations(seed)) if PROFILE == "eval" else damaged_toc
+    return st.one_of(damaged_toc, byte_mutations(seed))
 
 
 @FUZZ

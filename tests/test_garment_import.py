@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import fiton_usd.usd  # noqa: F401  (registers the importer's USD reader)
 from fiton_usd.errors import InputError
 from fiton_usd.garments import Garment
 from fiton_usd.garments.body import template_body

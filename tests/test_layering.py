@@ -13,7 +13,7 @@ PACKAGE = Path(fiton_usd.__file__).parent
 #: Array maths: plain numpy/scipy/trimesh, testable without USD or Mitsuba (DESIGN.md).
 CORE = ("models", "fit", "assemble", "garments")
 #: Known breaches, each to be moved out (the test fails once one is fixed: drop it from here).
-KNOWN = {"garments": "garments/importer.py reads .usd garments with pxr itself; its reader belongs in usd/"}
+KNOWN: dict[str, str] = {}
 
 
 def _imports(path: Path) -> set[str]:

@@ -4,7 +4,7 @@ The steps, each a small function over arrays:
 
 1. **read** the file by its extension (a plain dict of readers, as trimesh's loaders):
    OBJ and glTF/GLB through trimesh (a scene's geometries are concatenated with their
-   node transforms), USD (``.usd .usda .usdc .usdz``) through ``pxr``: every
+   node transforms), USD (``.usd .usda .usdc .usdz``) by ``fiton_usd.usd.meshes``: every
    ``UsdGeom.Mesh`` prim that is not a guide and not invisible, with its world transform;
    polygons are fan-triangulated.
 2. **up axis**: ``up`` if given, else the stage's ``upAxis`` (USD), else Y (glTF says so;
@@ -41,6 +41,7 @@ The input file is only read, never written.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import re
@@ -177,6 +178,9 @@ def import_garment(path, *, garment_id: str, category: str, slot: str, layer: in
         raise InputError(f"{str(path)!r}: the file is empty (0 bytes); export the garment again")
     if body is None:
         body = template_body()
+    if ext not in _READERS:
+        raise InputError(f"{str(path)!r}: reading {ext} garments needs OpenUSD: import fiton_usd.usd first "
+                         "(the fiton command does)")
     raw = _READERS[ext](path)
     _check_raw(path, raw)
     if len(raw.triangles) == 0:
@@ -657,87 +661,6 @@ def _read_trimesh(path: Path) -> _RawMesh:
                     polygons_triangulated=_obj_polygon_count(path) if ext == ".obj" else 0)
 
 
-def _read_usd(path: Path) -> _RawMesh:
-    """Every visible, non-guide ``UsdGeom.Mesh`` of the stage, world transforms applied, in stage units."""
-    from pxr import Tf
-
-    try:
-        return _read_usd_meshes(path)
-    except Tf.ErrorException as exc:  # OpenUSD posts errors for damaged values (xformOps, arrays) as it reads
-        try:
-            reason = " ".join(re.sub(r"Error in '[^']*' at line \d+ in file \S+ : ", "", str(exc)).split())
-        except UnicodeDecodeError:
-            reason = "a damaged value"
-        raise InputError(f"{str(path)!r}: unreadable USD content ({reason}); check it with usdchecker "
-                         "or export the garment again") from exc
-
-
-def _read_usd_meshes(path: Path) -> _RawMesh:
-    from pxr import Tf, Usd, UsdGeom
-
-    from ..usd.crate import check_crate_file
-
-    check_crate_file(path)
-    try:
-        stage = Usd.Stage.Open(str(path))
-    except Tf.ErrorException as exc:
-        # keep OpenUSD's own words, without its source locations
-        try:
-            reason = " ".join(re.sub(r"Error in '[^']*' at line \d+ in file \S+ : ", "", str(exc)).split())
-        except UnicodeDecodeError:  # OpenUSD quotes bytes of the damaged file that are not UTF-8
-            reason = "not a readable USD layer"
-        raise InputError(f"{str(path)!r}: unreadable USD file ({reason}); check it with usdchecker") from exc
-    if stage is None:
-        raise InputError(f"{str(path)!r}: unreadable USD file; check it with usdchecker")
-    mpu = None
-    if stage.HasAuthoredMetadata(UsdGeom.Tokens.metersPerUnit):
-        mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
-        if not math.isfinite(mpu) or mpu <= 0:
-            raise InputError(f"{str(path)!r}: metersPerUnit {mpu!r} is not a positive number; fix the stage "
-                             "metadata or pass --units")
-    up = None
-    if stage.HasAuthoredMetadata(UsdGeom.Tokens.upAxis):
-        up = str(UsdGeom.GetStageUpAxis(stage)).lower()
-    time = Usd.TimeCode.EarliestTime()  # the default value, or the first sample of an animated mesh
-    xforms = UsdGeom.XformCache(time)
-    pieces, parts, polygons, has_uv = [], [], 0, False
-    for prim in Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()):
-        if not prim.IsA(UsdGeom.Mesh):
-            continue
-        mesh = UsdGeom.Mesh(prim)
-        if mesh.ComputePurpose() == UsdGeom.Tokens.guide or mesh.ComputeVisibility(time) == UsdGeom.Tokens.invisible:
-            continue
-        pts, counts, indices = (mesh.GetPointsAttr().Get(time), mesh.GetFaceVertexCountsAttr().Get(time),
-                                mesh.GetFaceVertexIndicesAttr().Get(time))
-        if pts is None or counts is None or indices is None or len(pts) == 0 or len(counts) == 0:
-            log.info("%s: mesh <%s> has no points or faces; skipped", path, prim.GetPath())
-            continue
-        sizes = (len(pts), len(counts), len(indices))
-        if max(sizes) > MAX_MESH_ELEMENTS:  # a damaged array size: refuse before touching the array
-            raise InputError(f"{str(path)!r}: mesh <{prim.GetPath()}> declares {max(sizes)} points or face "
-                             f"entries (at most {MAX_MESH_ELEMENTS} are read); the file is damaged: export it again")
-        pts = np.asarray(pts, dtype=np.float64)
-        counts = np.asarray(counts, dtype=np.int64)
-        indices = np.asarray(indices, dtype=np.int64)
-        if counts.sum() != len(indices) or counts.min() < 0 or indices.min() < 0 or indices.max() >= len(pts):
-            raise InputError(f"{str(path)!r}: mesh <{prim.GetPath()}> has faceVertexCounts summing to {counts.sum()} "
-                             f"for {len(indices)} faceVertexIndices into {len(pts)} points; fix the export")
-        tris = _fan(counts, indices)
-        if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
-            tris = tris[:, ::-1]
-        matrix = np.array(xforms.GetLocalToWorldTransform(prim), dtype=np.float64)  # row-vector convention
-        pieces.append((pts @ matrix[:3, :3] + matrix[3, :3], tris))
-        parts.append(str(prim.GetPath()))
-        polygons += int((counts > 3).sum())
-        has_uv |= any(UsdGeom.PrimvarsAPI(prim).HasPrimvar(n) for n in ("st", "uv", "st0"))
-    if not pieces:
-        raise InputError(f"{str(path)!r}: no mesh in the stage (no visible UsdGeom.Mesh prim with faces); "
-                         "export the garment as a polygon mesh")
-    points, triangles = _concatenate(pieces)
-    return _RawMesh(points=points, triangles=triangles, metres_per_unit=mpu, up_axis=up, parts=parts,
-                    polygons_triangulated=polygons, has_uv=has_uv)
-
-
 def _check_raw(path: Path, raw: _RawMesh) -> None:
     """Refuse what a reader returned from a damaged file: 2-D or non-finite points, bad triangle indices."""
     points, triangles = raw.points, raw.triangles
@@ -761,6 +684,44 @@ def _concatenate(pieces) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(points), np.concatenate(triangles)
 
 
-#: Extension → reader, as trimesh dispatches its loaders.
-_READERS = {".obj": _read_trimesh, ".glb": _read_trimesh, ".gltf": _read_trimesh,
-            ".usd": _read_usd, ".usda": _read_usd, ".usdc": _read_usd, ".usdz": _read_usd}
+#: Extension → reader, as trimesh dispatches its loaders. USD's reader lives with the other USD
+#: code (``fiton_usd.usd.meshes``), which adds it with :func:`register_reader` when imported.
+_READERS: dict = {".obj": _read_trimesh, ".glb": _read_trimesh, ".gltf": _read_trimesh}
+
+#: Extensions USD reads.
+USD_EXTENSIONS = (".usd", ".usda", ".usdc", ".usdz")
+
+
+def register_reader(extensions, reader) -> None:
+    """Read files of ``extensions`` with ``reader(path) -> (pieces, info)``.
+
+    ``pieces`` is a list of ``(points (V, 3) float64, counts (P,) int64, indices (N,) int64,
+    name)`` in file units, world transforms applied; ``info`` may hold ``metres_per_unit``,
+    ``up_axis`` and ``has_uv``. Polygons are fan-triangulated here.
+    """
+    for ext in extensions:
+        _READERS[ext] = functools.partial(_read_polygons, reader=reader)
+
+
+def _read_polygons(path: Path, *, reader) -> _RawMesh:
+    """A :class:`_RawMesh` from a registered polygon reader's pieces."""
+    pieces, info = reader(path)
+    triangulated, parts, polygons = [], [], 0
+    for points, counts, indices, name in pieces:
+        if max(len(points), len(counts), len(indices)) > MAX_MESH_ELEMENTS:  # a damaged array size
+            raise InputError(f"{str(path)!r}: mesh <{name}> declares more than {MAX_MESH_ELEMENTS} points or face "
+                             "entries; the file is damaged: export it again")
+        if counts.sum() != len(indices) or counts.min() < 0 or indices.min() < 0 or indices.max() >= len(points):
+            raise InputError(f"{str(path)!r}: mesh <{name}> has faceVertexCounts summing to {counts.sum()} "
+                             f"for {len(indices)} faceVertexIndices into {len(points)} points; fix the export")
+        tris = _fan(counts, indices)
+        triangulated.append((points, tris[:, ::-1] if info.get("left_handed", {}).get(name) else tris))
+        parts.append(name)
+        polygons += int((counts > 3).sum())
+    if not triangulated:
+        raise InputError(f"{str(path)!r}: no mesh in the stage (no visible UsdGeom.Mesh prim with faces); "
+                         "export the garment as a polygon mesh")
+    points, triangles = _concatenate(triangulated)
+    return _RawMesh(points=points, triangles=triangles, metres_per_unit=info.get("metres_per_unit"),
+                    up_axis=info.get("up_axis"), parts=parts, polygons_triangulated=polygons,
+                    has_uv=bool(info.get("has_uv")))

@@ -11,6 +11,7 @@ from ._schemas import SCHEMA_DIR, register_schemas
 
 register_schemas()
 
+from . import meshes  # noqa: E402, F401  (registers the garment importer's USD reader)
 from .avatar import write_avatar  # noqa: E402
 
 __all__ = ["SCHEMA_DIR", "register_schemas", "write_avatar"]

@@ -395,13 +395,20 @@ def rule_docs(include_usd: bool = True) -> list[tuple[str, str]]:
 
 
 def open_stage(path: str | Path) -> Usd.Stage:
-    """Open a stage or raise :class:`InputError` naming the file."""
+    """Open a stage or raise :class:`InputError` naming the file.
+
+    A stage that may hold crate data is read in a child process first
+    (:func:`~fiton_usd.usd.probe.probe_stage_file`): a damaged crate file is
+    refused in seconds, never left to OpenUSD's reader in this process.
+    """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"stage {str(path)!r} does not exist")
     from .crate import check_crate_file
+    from .probe import probe_stage_file
 
     check_crate_file(path)
+    probe_stage_file(path)
     try:
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as exc:
