@@ -22,6 +22,10 @@ from ._joint_names import FLAME_JOINTS, SMPL_JOINTS, SMPLH_JOINTS, SMPLX_JOINTS
 from ._model import BodyModel, HeadModel, ModelData
 from ._pickle import EXPECTED_MODEL_FILES, MAX_ARRAY_BYTES, safe_load_pickle
 
+#: No real number of a body or head model (metres, blend-shape offsets, regressor and skinning
+#: weights) comes near this; larger ones overflow float32 to infinity.
+MAX_MODEL_VALUE = 1e6
+
 log = logging.getLogger(__name__)
 
 __all__ = ["load_open_body", "load_open_head", "load_official", "model_file", "OFFICIAL_KEYS"]
@@ -227,6 +231,10 @@ def _array(d: dict, key: str, path: Path, ndim: int) -> np.ndarray:
     if not np.isfinite(arr).all():
         raise ModelFormatError(f"{path}: key {key!r} holds NaN or infinite values; the file is damaged: "
                                "download it again")
+    floats = getattr(value, "dtype", np.dtype(float)).kind not in "iub"  # parents use uint32's max as "none"
+    if floats and arr.size and np.abs(arr).max() > MAX_MODEL_VALUE:
+        raise ModelFormatError(f"{path}: key {key!r} holds values up to {np.abs(arr).max():.3g}, beyond any "
+                               f"model's (|value| <= {MAX_MODEL_VALUE:g}); the file is damaged: download it again")
     return arr
 
 
