@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import hashlib
 import json
 import logging
 import os
@@ -44,7 +45,7 @@ log = logging.getLogger(__name__)
 
 __all__ = [
     "MARKER", "OutputConflictError", "OutputWriteError",
-    "check_output_file", "check_output_folder", "check_collection_folder", "collection_folder", "folder_kind",
+    "check_output_file", "check_output_folder", "check_collection_folder", "staged_files", "folder_kind",
     "atomic_path", "atomic_directory", "atomic_write_bytes", "atomic_write_text",
 ]
 
@@ -106,16 +107,44 @@ def _entries(folder: Path) -> str:
     return shown + (f", … ({len(names)} entries)" if len(names) > _QUOTED_ENTRIES else "")
 
 
+def _marker(path: Path) -> dict | None:
+    try:
+        record = json.loads((path / MARKER).read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError, RecursionError):
+        return None
+    if not isinstance(record, dict) or record.get("tool") != "fiton-usd" or not isinstance(record.get("kind"), str):
+        return None
+    return record
+
+
 def folder_kind(path: str | os.PathLike) -> str | None:
     """The kind of fiton output the folder ``path`` holds, by its :data:`MARKER` (None: not fiton's)."""
-    try:
-        record = json.loads((Path(path) / MARKER).read_text(encoding="utf-8"))
-    except (OSError, ValueError, UnicodeDecodeError):
-        return None
-    if not isinstance(record, dict) or record.get("tool") != "fiton-usd":
-        return None
-    kind = record.get("kind")
-    return kind if isinstance(kind, str) else None
+    record = _marker(Path(path))
+    return None if record is None else record["kind"]
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _contents(folder: Path) -> dict[str, str]:
+    """Relative path → sha256 of every file below ``folder`` (the marker left out)."""
+    return {p.relative_to(folder).as_posix(): _sha256(p) for p in sorted(folder.rglob("*"))
+            if p.is_file() and p.name != MARKER}
+
+
+def _not_written_by_fiton(folder: Path) -> list[str]:
+    """Files below ``folder`` that its marker does not list as fiton wrote them: added, or changed since."""
+    record = _marker(folder)
+    written = record.get("files") if record else None
+    if not isinstance(written, dict):
+        return []  # written before markers listed their files: nothing to compare
+    return [name + ("" if name not in written else " (changed)") for name, digest in _contents(folder).items()
+            if written.get(name) != digest]
 
 
 def _is_within(inner: Path, outer: Path) -> bool:
@@ -171,6 +200,13 @@ def check_output_folder(path: str | os.PathLike, kind: str, *, force: bool = Fal
         return path
     found = folder_kind(path) or (recognise(path) if recognise else None)
     if found == kind:
+        foreign = _not_written_by_fiton(path)
+        if foreign:
+            shown = ", ".join(foreign[:_QUOTED_ENTRIES]) + (f", … ({len(foreign)} files)"
+                                                             if len(foreign) > _QUOTED_ENTRIES else "")
+            raise OutputConflictError(
+                f"{_flagged(flag, path)} holds fiton's {kind} and files fiton did not write there ({shown}); "
+                "nothing was touched. Move them out, give another folder, or add --force to replace it all")
         return path
     if found is not None:
         raise OutputConflictError(
@@ -233,22 +269,50 @@ def check_collection_folder(path: str | os.PathLike, *, force: bool = False, fla
 
 
 @contextlib.contextmanager
-def collection_folder(path: str | os.PathLike) -> Iterator[Path]:
-    """Make the folder ``path`` for files added to it; if the block fails, a folder it made is removed again.
+def staged_files(folder: str | os.PathLike) -> Iterator[Callable[[Path], Path]]:
+    """Add files to ``folder`` all together, when the block succeeds; none when it fails.
 
-    (:func:`check_collection_folder` first.) Files written into it go through
-    :func:`atomic_path`; what else is in the folder is never touched.
+    Yields ``stage(final) -> Path``: where to write the file that becomes
+    ``final`` (a path in ``folder``), in a hidden staging folder inside it. When
+    the block finishes, every staged file is renamed onto its final path (each
+    rename atomic); when it fails or is interrupted the staging folder goes,
+    and so does ``folder`` if this made it. Other files in ``folder`` are never
+    touched. (:func:`check_collection_folder` and the file checks come first.)
+
+    Raises:
+        OutputWriteError: the folder cannot be written (permissions, space).
     """
-    path = Path(path)
-    made = not path.is_dir()
-    _make_folder(path)
+    folder = Path(folder)
+    made = not folder.is_dir()
+    _make_folder(folder)
     try:
-        yield path
+        staging = Path(tempfile.mkdtemp(prefix=".fiton-staging.", dir=folder))
+    except OSError as exc:
+        raise write_error(exc, folder, "write in", own_path=True) from exc
+    planned: dict[Path, Path] = {}
+
+    def stage(final: Path) -> Path:
+        final = Path(final)
+        if final.parent.resolve() != folder.resolve():
+            raise ValueError(f"{final} is not a file of {folder}")
+        planned[final] = staging / final.name
+        return planned[final]
+
+    try:
+        yield stage
+        for final, tmp in planned.items():
+            if tmp.exists():
+                try:
+                    os.replace(tmp, final)
+                except OSError as exc:
+                    raise write_error(exc, final, own_path=True) from exc
     except BaseException:  # noqa: B036 - cleanup only: the exception is re-raised unchanged
+        shutil.rmtree(staging, ignore_errors=True)
         if made:
             with contextlib.suppress(OSError):
-                path.rmdir()  # only when still empty
+                folder.rmdir()  # only when nothing else is in it
         raise
+    shutil.rmtree(staging, ignore_errors=True)
 
 
 def _make_folder(path: Path) -> None:
@@ -296,6 +360,8 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None, *, kind: str
     path = Path(path)
     if kind is not None:
         check_output_file(path, kind, force=force, flag=flag, inputs=inputs, recognise=recognise)
+    if path.is_symlink():  # a link to a file: the file is what is replaced, as cp does
+        path = Path(os.path.realpath(path))
     _make_folder(path.parent)
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix or ".tmp",
@@ -346,7 +412,8 @@ def atomic_directory(path: str | os.PathLike, *, kind: str, force: bool = False,
     """Yield a temporary folder beside ``path``; on success it replaces ``path``.
 
     The output policy is checked first (:func:`check_output_folder`). Files are
-    written into the temporary folder, with fiton's :data:`MARKER` of ``kind``;
+    written into the temporary folder, then fiton's :data:`MARKER` of ``kind``
+    listing them with their SHA-256 (what :func:`check_output_folder` compares);
     only when the block finishes is it renamed onto ``path`` (what was there is
     moved aside first and removed after), so readers see the old folder or the
     new one, never a mix, and a failed run leaves ``path`` as it was.
@@ -357,8 +424,8 @@ def atomic_directory(path: str | os.PathLike, *, kind: str, force: bool = False,
     """
     path = Path(path)
     check_output_folder(path, kind, force=force, flag=flag, inputs=inputs, recognise=recognise)
-    # an absolute path: renaming "." or "a/.." fails (EBUSY, EINVAL) and names the temp folders oddly
-    target = Path(os.path.abspath(path))
+    # the real path: renaming "." or "a/.." fails (EBUSY, EINVAL), and a link to a folder means the folder
+    target = Path(os.path.realpath(path))
     _make_folder(target.parent)
     try:
         tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
@@ -366,9 +433,10 @@ def atomic_directory(path: str | os.PathLike, *, kind: str, force: bool = False,
         raise write_error(exc, target.parent, "write in", own_path=True) from exc
     try:
         try:
-            (tmp / MARKER).write_text(json.dumps({"tool": "fiton-usd", "kind": kind, "version": __version__})
-                                      + "\n", encoding="utf-8")
             yield tmp
+            # the marker lists what fiton wrote, so a rerun can tell files added or changed since
+            record = {"tool": "fiton-usd", "kind": kind, "version": __version__, "files": _contents(tmp)}
+            (tmp / MARKER).write_text(json.dumps(record, indent=1, sort_keys=True) + "\n", encoding="utf-8")
             os.chmod(tmp, 0o777 & ~_umask())
             if target.exists() or target.is_symlink():
                 old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))

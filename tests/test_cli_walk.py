@@ -257,12 +257,13 @@ JUNK = [
     (["render", "mine.usdz", "--out", "r"], "mine.usdz"), (["package", "junk.usda", "--usdz", "x.usdz"], "junk.usda"),
     (["detect", "junk.png", "--out", "d"], "junk.png"), (["detect", "project", "--out", "d"], "project"),
     (["build", "junk.png", "--out", "b"], "junk.png"),
-    (["compare", "--avatar", "junk.usda", "--other", "mine.obj", "--photo", "photo.png", "--out", "c"], "fit.json"),
+    (["compare", "--avatar", "junk.usda", "--other", "mine.obj", "--photo", "photo.png", "--out", "c"], "junk.usda"),
     (["compare", "--avatar", "avatars/Pia/Pia.usda", "--other", "junk.bin", "--photo", "photo.png", "--out", "c"],
      "fit.json"),
     (["dress", "junk.usda", "--garments", "tshirt", "--out", "l.usda"], "junk.usda"),
     (["dress", "avatars/Pia", "--garments", "tshirt", "--out", "l.usda"], "avatars/Pia"),
     (["dress", "mine.usda", "--garments", "tshirt", "--out", "l.usda"], "mine.usda"),
+    (["dress", "avatars/Pia/Pia.usda", "--garments", "tshirt", "--out", "l.obj"], "l.obj"),
     (["garment", "import", "junk.bin", "--id", "g", "--category", "short_sleeve_top", "--slot", "top",
       "--catalog", "c"], "junk.bin"),
     (["garment", "import", "junk.json", "--id", "g", "--category", "short_sleeve_top", "--slot", "top",
@@ -294,3 +295,73 @@ def test_force_replaces_what_is_there(tmp_path, capsys):
         assert Path("notes.txt", "N.usda").is_file()
     finally:
         os.chdir(cwd)
+
+
+# ------------------------------------------------------------------------ what a rerun may replace
+def test_a_rerun_keeps_a_file_the_user_added_to_fitons_folder(tmp_path, capsys):
+    out = tmp_path / "Ada"
+    argv = ["avatar", "--name", "Ada", "--texture-size", "16", "--out", str(out)]
+    assert main(argv) == 0
+    (out / "mynotes.txt").write_text("mine")
+    err = _run_refused(argv, capsys, str(out))
+    assert "mynotes.txt" in err and "--force" in err
+    (out / "mynotes.txt").unlink()
+    (out / "Ada.usda").write_text((out / "Ada.usda").read_text() + "\n")  # a hand edit
+    err = _run_refused(argv, capsys, str(out))
+    assert "Ada.usda (changed)" in err
+    assert main([*argv, "--force"]) == 0
+
+
+def test_no_output_replaces_a_file_the_stage_reads(in_sandbox, capsys):
+    # the frame would land on the avatar's own texture; the look on its body layer or a catalogue garment
+    name = "skin"
+    assert main(["avatar", "--name", name, "--texture-size", "16", "--out", "project2"]) == 0
+    try:
+        _run_refused(["render", f"project2/{name}.usda", "--size", "16", "--spp", "1", "--out", "project2/textures",
+                      "--force"], capsys, "project2/textures/skin.png")
+        for target in ("avatars/Pia/body.usdc", "catalog/tshirt/tshirt.usda", "catalog/tshirt/tshirt.data.usdc"):
+            err = _run_refused(["dress", "avatars/Pia/Pia.usda", "--garments", "tshirt", "--catalog", "catalog",
+                                "--out", target, "--force"], capsys, target)
+            assert "input" in err or ".usda" in err
+    finally:
+        shutil.rmtree(in_sandbox / "project2")
+
+
+def test_a_garment_does_not_replace_a_data_file_it_did_not_write(in_sandbox, capsys):
+    (in_sandbox / "project" / "y.data.usdc").write_text("mine")
+    try:
+        _run_refused(["garment", "import", "mine.obj", "--id", "y", "--category", "short_sleeve_top", "--slot", "top",
+                      "--out", "project"], capsys, "project/y.data.usdc")
+    finally:
+        (in_sandbox / "project" / "y.data.usdc").unlink()
+
+
+def test_a_link_to_an_avatar_folder_stays_a_link(tmp_path):
+    real = tmp_path / "av" / "Ada"
+    argv = ["avatar", "--name", "Ada", "--texture-size", "16", "--out"]
+    assert main([*argv, str(real)]) == 0
+    link = tmp_path / "adalink"
+    link.symlink_to(real)
+    assert main([*argv, str(link) + "/"]) == 0
+    assert link.is_symlink() and (real / "Ada.usda").is_file()
+
+
+def test_an_interrupted_turntable_adds_no_frame(tmp_path, open_body):
+    from fiton_usd.assemble import body_avatar
+    from fiton_usd.render import RenderOptions, render_stage
+    from fiton_usd.usd import write_avatar
+
+    root = write_avatar(body_avatar(open_body, name="Tt", texture_size=16), tmp_path / "Tt")
+    (tmp_path / "frames").mkdir()
+    (tmp_path / "frames" / "mine.txt").write_text("mine")
+
+    def interrupt(done, total, seconds):
+        if done == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        render_stage(root, tmp_path / "frames", RenderOptions(width=16, height=16, spp=1, turntable=4),
+                     progress=interrupt)
+    assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == ["mine.txt"]
+    result = render_stage(root, tmp_path / "frames", RenderOptions(width=16, height=16, spp=1, turntable=4))
+    assert len(result.frames) == 4 and all(f.is_file() for f in result.frames) and result.contact_sheet.is_file()

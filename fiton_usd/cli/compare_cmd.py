@@ -37,6 +37,50 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     return p
 
 
+#: What ``fit.json``'s ``camera`` holds, for messages.
+_FIT_CAMERA = "'camera' with K (3x3), R (3x3), t (3 numbers), width and height (positive integers)"
+
+
+def read_fit_camera(report: Path) -> dict:
+    """The photo's OpenCV camera from the fit report ``fiton build`` wrote.
+
+    Raises:
+        InputError: the file is not JSON, or holds no camera of the expected shape; the message
+            names the file and what is missing.
+    """
+    import numpy as np
+
+    from ..jsonfile import read_json
+
+    fix = "it must be the fit.json `fiton build` wrote beside the avatar (give it with --fit)"
+    fit = read_json(report, "fit report", fix)
+
+    def bad(what: str) -> InputError:
+        return InputError(f"fit report {str(report)!r}: {what}; {fix}, holding {_FIT_CAMERA}")
+
+    if not isinstance(fit, dict):
+        raise bad(f"holds a JSON {type(fit).__name__}, not an object")
+    camera = fit.get("camera")
+    if not isinstance(camera, dict):
+        raise bad("has no 'camera' object" if camera is None else f"'camera' is a {type(camera).__name__}")
+    for key, shape in (("K", (3, 3)), ("R", (3, 3)), ("t", (3,))):
+        if key not in camera:
+            raise bad(f"'camera' has no {key!r}")
+        try:
+            value = np.asarray(camera[key], dtype=np.float64)
+        except (TypeError, ValueError):
+            value = None
+        if value is None or value.shape != shape or not np.isfinite(value).all():
+            raise bad(f"camera {key!r} is {camera[key]!r}, not {'x'.join(map(str, shape))} finite numbers")
+    for key in ("width", "height"):
+        if key not in camera:
+            raise bad(f"'camera' has no {key!r}")
+        value = camera[key]
+        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+            raise bad(f"camera {key!r} is {value!r}, not a positive integer")
+    return camera
+
+
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -58,13 +102,18 @@ def run(args: argparse.Namespace) -> int:
     policy = {"kind": "comparison", "force": args.force,
               "inputs": [args.avatar, args.other, args.photo, args.mask, args.fit]}
     check_output_folder(out, **policy)  # before any work
+    from ..usd.outputs import stage_dependencies
+    from ..usd.validate import open_stage as _open_stage
+
+    _open_stage(args.avatar)  # a junk avatar is named as such before its files are listed
+    policy["inputs"] = [*policy["inputs"], *stage_dependencies(args.avatar)[0]]  # its layers and textures too
+    check_output_folder(out, **policy)
     stage_path = Path(args.avatar)
     report = Path(args.fit) if args.fit else stage_path.parent / "fit.json"
     if not report.is_file():
         raise InputError(f"{report} is missing: fiton compare needs an avatar written by `fiton build` "
                          "(its fit.json beside the stage, or given with --fit)")
-    fit = json.loads(report.read_text())
-    camera = fit["camera"]
+    camera = read_fit_camera(report)
     stage = prepare_stage(stage_path)
     variants = stage.GetDefaultPrim().GetVariantSet("clip")
     if "photo" in variants.GetVariantNames():

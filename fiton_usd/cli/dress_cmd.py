@@ -48,7 +48,7 @@ def _garment_ids(text: str) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     from .._atomic import check_output_file
     from ..usd.garment import get_garment
-    from ..usd.look import read_body, write_look
+    from ..usd.look import check_look_path, read_body, write_look
     from ..usd.outputs import layer_kind
 
     if args.method not in METHODS:
@@ -58,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("looks") / f"{avatar.stem}.usda"
     args.name = args.name or prim_name_from(out.stem, fallback="look")  # 2024_look.usda → _2024_look
     check_output_file(out, "look", force=args.force, inputs=[avatar], recognise=layer_kind)  # before any work
+    check_look_path(out)
     body = read_body(avatar)  # not an avatar: exit 2 before any garment is fitted
     loaded = {gid: get_garment(gid, args.catalog) for gid in ids}
     by_slot: dict[str, str] = {}

@@ -74,7 +74,8 @@ def _build(args) -> int:
     if not pattern.is_file():
         raise InputError(f"pattern {str(pattern)!r} does not exist")
     garment_id = load_pattern(pattern).info.id
-    check_garment_output(_out_dir(args, garment_id), garment_id, force=args.force)  # before the drape
+    check_garment_output(_out_dir(args, garment_id), garment_id, force=args.force,  # before the drape
+                         another="change info.id in the pattern")
     t0 = time.perf_counter()
     garment = build_garment(pattern, resolution_cm=args.resolution)
     path = write_garment(garment, _out_dir(args, garment.info.id), force=args.force)

@@ -9,6 +9,7 @@ optionally as linear EXRs, plus a contact sheet of the turntable.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import math
@@ -133,23 +134,45 @@ def contact_sheet(images: list[np.ndarray], columns: int | None = None) -> np.nd
     return sheet
 
 
-def claim_frames(out_dir: str | Path, files: list[Path], *, force: bool = False) -> Path:
+def claim_frames(out_dir: str | Path, files: list[Path], *, force: bool = False, inputs=()) -> Path:
     """Check the output policy for render ``files`` in ``out_dir`` before any is rendered.
 
     Frames are added to the folder; other files there stay. A file of the same
     name is replaced when it is an image fiton wrote, anything else only with
-    ``force`` (:mod:`fiton_usd._atomic`).
+    ``force``, never one of ``inputs`` (the stage's layers and textures;
+    :mod:`fiton_usd._atomic`).
 
     Raises:
-        OutputConflictError: ``out_dir`` is a file, or a file would replace one fiton did not write.
+        OutputConflictError: ``out_dir`` is a file, or a file would replace one fiton did not write
+            or an input.
     """
     from .._atomic import check_collection_folder, check_output_file
     from ..imageio import image_kind
 
     out_dir = check_collection_folder(out_dir, force=force)
     for f in files:
-        check_output_file(f, "image", force=force, recognise=image_kind)
+        check_output_file(f, "image", force=force, recognise=image_kind, inputs=inputs, flag="frame")
     return out_dir
+
+
+def stage_inputs(path: str | Path) -> list[Path]:
+    """The files the stage at ``path`` reads (layers, textures): what no render may replace.
+
+    Raises:
+        InputError: the stage composes a layer or texture that does not exist (named).
+    """
+    from ..usd.outputs import stage_dependencies
+    from ..usd.validate import open_stage
+
+    open_stage(path)  # unreadable stages are named as such first
+    files, unresolved = stage_dependencies(path)
+    # missing layers (a moved avatar or garment) here; a missing texture is named with its prim by read_stage
+    unresolved = [u for u in unresolved if Path(u).suffix.lower() in (".usd", ".usda", ".usdc", ".usdz")]
+    if unresolved:
+        shown = ", ".join(unresolved[:4]) + (f" and {len(unresolved) - 4} more" if len(unresolved) > 4 else "")
+        raise InputError(f"stage {str(path)!r} composes files that do not exist ({shown}); move them back, or "
+                         "write the stage again (`fiton dress` for a look whose avatar or garments moved)")
+    return files
 
 
 def _frame_files(out_dir: Path, name: str, options: RenderOptions) -> tuple[list[Path], list[Path], Path | None]:
@@ -163,15 +186,20 @@ def _frame_files(out_dir: Path, name: str, options: RenderOptions) -> tuple[list
 
 def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions | None = None, *,
                  progress: Callable[[int, int, float], None] | None = None,
-                 name: str | None = None, force: bool = False) -> RenderResult:
+                 name: str | None = None, force: bool = False,
+                 staging: Callable[[Path], Path] | None = None) -> RenderResult:
     """Render the stage at ``path`` into ``out_dir`` (see the module docstring).
 
     Files: ``NAME_####.png`` per frame (``NAME.png`` for a still), ``.exr`` with
-    ``exr``, and ``NAME_sheet.png`` for a turntable; each written atomically, by
-    the output policy (:func:`claim_frames`, checked before rendering; ``force``
-    replaces files fiton did not write).
+    ``exr``, and ``NAME_sheet.png`` for a turntable, by the output policy
+    (:func:`claim_frames`, checked before rendering; ``force`` replaces files
+    fiton did not write, never the stage's own files). They are added to
+    ``out_dir`` together when the last is written, none if the run fails or is
+    interrupted (:func:`~fiton_usd._atomic.staged_files`; ``staging``: a
+    caller's own, committed by the caller).
 
     Raises:
+        InputError: the stage does not open, or composes files that do not exist.
         OutputConflictError: the output policy refuses a file (nothing is rendered).
     """
     from ..usd.stage import prepare_stage
@@ -182,7 +210,8 @@ def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions |
     out_dir = Path(out_dir)
     name = name or Path(path).stem
     pngs, exr_files, sheet_file = _frame_files(out_dir, name, options)
-    claim_frames(out_dir, [*pngs, *exr_files, *([sheet_file] if sheet_file else [])], force=force)
+    claim_frames(out_dir, [*pngs, *exr_files, *([sheet_file] if sheet_file else [])], force=force,
+                 inputs=stage_inputs(path))
     stage = prepare_stage(path, clip=options.clip, variants=options.variants, mute=tuple(options.mute))
     if options.time is not None:
         frame_time = float(options.time)
@@ -190,6 +219,9 @@ def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions |
         frame_time = float(stage.GetStartTimeCode())
     else:
         frame_time = None
+    start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
+    if options.time is not None and stage.HasAuthoredTimeCodeRange() and not start <= frame_time <= end:
+        log.warning("time %g is outside %s's time range %g to %g; the end's pose is held", frame_time, path, start, end)
     meshes = read_stage(stage, frame_time)
     mi = load_mitsuba(options.variant)
     lo, hi = scene_bounds(meshes)
@@ -209,9 +241,9 @@ def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions |
     n = max(1, options.turntable)
     centre = 0.5 * (view_lo + hi_view)
     cameras = [camera.orbit(2 * math.pi * k / n, centre) for k in range(n)]
-    from .._atomic import collection_folder
+    from .._atomic import staged_files
 
-    with collection_folder(out_dir):  # a folder this run made goes again if it fails
+    with contextlib.nullcontext(staging) if staging else staged_files(out_dir) as stage_file:
         frames, exrs, seconds, alphas, shown = [], [], [], [], []
         backdrop = _backdrop(options.height, options.width, options.backdrop)
         for k, (rgba, albedo, normal, sec) in enumerate(
@@ -221,7 +253,7 @@ def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions |
                 rgb = denoise(rgb, albedo, normal)
             if options.exr:
                 exr = exr_files[k]
-                write_image(exr, np.concatenate([rgb, alpha], axis=-1))
+                write_image(stage_file(exr), np.concatenate([rgb, alpha], axis=-1))
                 exrs.append(exr)
             if options.transparent:
                 # premultiplied colour → straight alpha for the PNG
@@ -230,14 +262,14 @@ def render_stage(path: str | Path, out_dir: str | Path, options: RenderOptions |
             else:
                 picture = linear_to_srgb(rgb + (1.0 - alpha) * backdrop)
             png = pngs[k]
-            write_image(png, picture)
+            write_image(stage_file(png), picture)
             frames.append(png)
             shown.append(picture[..., :3])
             seconds.append(sec)
             alphas.append(alpha[..., 0])
         sheet = sheet_file
         if sheet is not None:
-            write_image(sheet, contact_sheet(shown))
+            write_image(stage_file(sheet), contact_sheet(shown))
     return RenderResult(frames, exrs, sheet, seconds, camera, frame_time, alphas)
 
 
@@ -324,18 +356,21 @@ def render_outfits(path: str | Path, out_dir: str | Path, options: RenderOptions
     still = dataclasses.replace(options, turntable=0)
     planned = [f for sel in chosen for group in _frame_files(Path(out_dir), f"{name}_{outfit_label(sel)}", still)[:2]
                for f in group]
-    claim_frames(out_dir, [*planned, Path(out_dir) / f"{name}_outfits_sheet.png"], force=force)
-    results = []
-    for selection in chosen:
-        label = outfit_label(selection)
-        outfit_options = dataclasses.replace(options, variants={**dict(options.variants), **selection},
-                                             turntable=0)
-        results.append((label, render_stage(path, out_dir, outfit_options, progress=progress,
-                                            name=f"{name}_{label}", force=force)))
-        log.info("rendered outfit %s", label)
+    claim_frames(out_dir, [*planned, Path(out_dir) / f"{name}_outfits_sheet.png"], force=force,
+                 inputs=stage_inputs(path))
+    from .._atomic import staged_files
     from ..imageio import read_image
 
-    stills = [np.asarray(read_image(r.frames[0]), dtype=np.float32)[..., :3] for _, r in results]
-    sheet = Path(out_dir) / f"{name}_outfits_sheet.png"
-    write_image(sheet, contact_sheet(stills))
+    results = []
+    with staged_files(out_dir) as stage_file:  # every outfit and the sheet, or none of them
+        for selection in chosen:
+            label = outfit_label(selection)
+            outfit_options = dataclasses.replace(options, variants={**dict(options.variants), **selection},
+                                                 turntable=0)
+            results.append((label, render_stage(path, out_dir, outfit_options, progress=progress,
+                                                name=f"{name}_{label}", force=force, staging=stage_file)))
+            log.info("rendered outfit %s", label)
+        stills = [np.asarray(read_image(stage_file(r.frames[0])), dtype=np.float32)[..., :3] for _, r in results]
+        sheet = Path(out_dir) / f"{name}_outfits_sheet.png"
+        write_image(stage_file(sheet), contact_sheet(stills))
     return results, sheet

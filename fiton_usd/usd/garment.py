@@ -209,22 +209,34 @@ def trained_data(path: str | Path) -> list[str]:
     return learned
 
 
-def check_garment_output(out_dir: str | Path, garment_id: str, *, force: bool = False) -> Path:
+def check_garment_output(out_dir: str | Path, garment_id: str, *, force: bool = False,
+                         another: str = "give another --id") -> Path:
     """Check that a garment ``garment_id`` may be written into ``out_dir`` (the catalogue's protection).
 
     A garment asset that exists is replaced only with ``force``: rebuilding or
     importing onto an id loses what it learned from drapes (the error says
     what). Other files in the folder (the pattern, textures) are kept.
 
+    ``another`` is the way to another id the error suggests (``fiton garment
+    build`` takes the id from the pattern).
+
     Returns:
         the asset path that :func:`write_garment` writes.
 
     Raises:
-        OutputConflictError: the asset exists and ``force`` is not given, or ``out_dir`` is a file.
+        OutputConflictError: the asset exists and ``force`` is not given, its data layer
+            exists without it, or ``out_dir`` is a file.
     """
     out_dir = check_collection_folder(out_dir, force=force)
     target = garment_asset_path(out_dir, garment_id)
-    if force or not (target.exists() or target.is_symlink()):
+    data = garment_data_path(out_dir, garment_id)
+    if force:
+        return target
+    if not (target.exists() or target.is_symlink()):
+        if data.exists() or data.is_symlink():
+            raise OutputConflictError(
+                f"{str(data)!r} exists, where garment {garment_id!r} writes its data, and no garment asset is "
+                f"beside it; nothing was touched. Move it, {another} or --out, or add --force to replace it")
         return target
     if target.is_dir():
         raise OutputConflictError(f"{str(target)!r} is a folder, where garment {garment_id!r} writes its asset; "
@@ -233,13 +245,13 @@ def check_garment_output(out_dir: str | Path, garment_id: str, *, force: bool = 
         learned = trained_data(target)
     except InputError:
         raise OutputConflictError(
-            f"{str(target)!r} exists and is not a fiton garment asset; nothing was touched. Give another --id "
+            f"{str(target)!r} exists and is not a fiton garment asset; nothing was touched. {another.capitalize()} "
             "or --out, or add --force to replace it") from None
     lost = ("; it holds " + " and ".join(learned) + ", which this garment does not keep (retrain with "
             "tools/train_garments.py after)") if learned else ""
     raise OutputConflictError(
-        f"garment {garment_id!r} already exists at {str(target)!r}{lost}; nothing was touched. Give another "
-        "--id, or add --force to replace it")
+        f"garment {garment_id!r} already exists at {str(target)!r}{lost}; nothing was touched. "
+        f"{another.capitalize()} or --out, or add --force to replace it")
 
 
 def write_garment(garment: Garment, out_dir: str | Path, *, force: bool = False) -> Path:

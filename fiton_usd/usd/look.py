@@ -48,7 +48,7 @@ from ..errors import InputError, RunFailedError
 from ..garments._types import SLOTS, BodySurface, FittedGarment
 from ._schemas import AVATAR_API
 from .avatar import vertex_normals
-from .outputs import layer_kind, usd_write_errors
+from .outputs import layer_kind, stage_dependencies, usd_write_errors
 
 log = logging.getLogger(__name__)
 
@@ -280,6 +280,19 @@ def look_variants(stage: Usd.Stage) -> dict[str, list[str]]:
     return out
 
 
+def check_look_path(out_path: str | Path) -> Path:
+    """Refuse a look path that is not a ``.usda`` (the look is a small text layer; its data go beside it).
+
+    Raises:
+        InputError: another extension.
+    """
+    out_path = Path(out_path)
+    if out_path.suffix.lower() != ".usda":
+        raise InputError(f"--out {str(out_path)!r}: a look is written as a .usda text layer (its fitted garments "
+                         f"beside it as NAME{_FITTED_SUFFIX}); give a path ending in .usda, e.g. looks/Pia.usda")
+    return out_path
+
+
 def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarment]] | Iterable[FittedGarment],
                out_path: str | Path, *, name: str | None = None,
                assets: Mapping[str, str | Path] | None = None, catalog: str | Path | None = None,
@@ -307,6 +320,7 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
     avatar_path, out_path = Path(avatar_path), Path(out_path)
     policy = {"kind": "look", "force": force, "inputs": [avatar_path], "recognise": layer_kind}
     check_output_file(out_path, **policy)
+    check_look_path(out_path)
     name = name or out_path.stem
     if not Sdf.Path.IsValidIdentifier(name):
         raise InputError(f"look name {name!r} is not a valid USD prim name; use letters, digits and _")
@@ -323,9 +337,13 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
             gid = f.garment.info.id
             if gid not in asset_files:
                 asset_files[gid] = get_garment(gid, catalog)[1]
+    # no file the look reads (the avatar's layers and textures, the garment assets) is replaced by it
+    inputs = {p for source in [avatar_path, *asset_files.values()] for p in stage_dependencies(source)[0]}
+    policy["inputs"] = sorted(inputs)
+    check_output_file(out_path, **policy)
     # the fitted-garment layer beside it falls under the same policy (checked before anything is written)
     fitted_path = fitted_layer_path(out_path)
-    check_output_file(fitted_path, kind="look", force=force, inputs=[avatar_path], recognise=_fitted_layer_kind)
+    check_output_file(fitted_path, kind="look", force=force, inputs=policy["inputs"], recognise=_fitted_layer_kind)
     out_dir = out_path.parent
     out_dir.mkdir(parents=True, exist_ok=True)
 

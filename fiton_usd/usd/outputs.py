@@ -20,7 +20,7 @@ from .._atomic import OutputWriteError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["layer_kind", "usdz_kind", "avatar_folder_kind", "usd_write_errors"]
+__all__ = ["layer_kind", "usdz_kind", "avatar_folder_kind", "usd_write_errors", "stage_dependencies"]
 
 #: Extensions of USD layers fiton may have written.
 _LAYER_SUFFIXES = (".usda", ".usdc", ".usd")
@@ -100,3 +100,26 @@ def usd_write_errors(path: str | Path) -> Iterator[None]:
             fix, code = "check the path and the space left", 1
         raise OutputWriteError(f"USD could not write {str(path)!r}: {reason}; {fix}. Nothing was written.",
                                code) from exc
+
+
+def stage_dependencies(path: str | Path) -> tuple[list[Path], list[str]]:
+    """The files the stage at ``path`` composes and uses, and the asset paths that do not resolve.
+
+    Returns:
+        ``(files, unresolved)``: every layer and asset (textures, patterns) as a real
+        file path — a file inside a package as the package — and the references,
+        sublayers or assets that point at nothing. An output that replaces one of
+        ``files`` would damage the run's input.
+    """
+    from pxr import UsdUtils
+
+    if hasattr(Tf, "DiagnosticTrap"):
+        with Tf.DiagnosticTrap() as trap:  # what does not resolve is returned, not warned about
+            layers, assets, unresolved = UsdUtils.ComputeAllDependencies(str(path))
+            trap.Clear()
+    else:
+        layers, assets, unresolved = UsdUtils.ComputeAllDependencies(str(path))
+    files = {Path(path).resolve()}
+    for name in [layer.realPath for layer in layers if layer.realPath] + list(assets):
+        files.add(Path(name.split("[", 1)[0]).resolve())  # "a.usdz[textures/skin.png]" is a.usdz
+    return sorted(files), [str(u) for u in unresolved]

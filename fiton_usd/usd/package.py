@@ -12,7 +12,7 @@ from pxr import Sdf, Usd, UsdUtils, UsdValidation
 
 from .._atomic import atomic_path, check_output_file
 from ..errors import FitonError, InputError
-from .outputs import usd_write_errors, usdz_kind
+from .outputs import stage_dependencies, usd_write_errors, usdz_kind
 from .validate import Finding, check_asset_paths, open_stage
 
 log = logging.getLogger(__name__)
@@ -79,6 +79,8 @@ def package_usdz(stage_path: str | Path, out: str | Path, *, arkit: bool = False
     if out.suffix.lower() != ".usdz":
         raise InputError(f"--usdz {str(out)!r}: the package name must end in .usdz")
     stage = open_stage(stage_path)
+    policy["inputs"] = stage_dependencies(stage_path)[0]  # no layer or texture of the asset is replaced
+    check_output_file(out, **policy)
     missing = check_asset_paths(stage, None)
     if missing:
         raise InputError(missing[0].GetMessage() + "; fix it before packaging")
