@@ -64,6 +64,16 @@ def test_look_has_no_failures_or_warnings_in_any_outfit(assets):
         assert findings == [], f"{dict(zip(slots, outfit, strict=True))}:\n" + "\n".join(map(str, findings))
 
 
+def test_a_packaged_look_passes_usdzs_and_the_validators_rules(assets, tmp_path):
+    # the garments' patterns are named by a string, so the packager leaves the JSON out
+    package = tmp_path / "Look.usdz"
+    assert main(["package", str(assets["three-garment look"]), "--usdz", str(package)]) == 0
+    stage = Usd.Stage.Open(str(package))
+    assert not [f for f in validate_stage(stage) if f.severity == "error"]
+    findings = asset_validator_findings(stage)
+    assert findings == [], "\n".join(map(str, findings))
+
+
 def test_avatar_layers_with_heavy_data_are_crate_files_and_the_rest_stays_text(assets):
     stage = Usd.Stage.Open(str(assets["head avatar"]))
     names = [p.rsplit("/", 1)[-1] for p in stage.GetRootLayer().subLayerPaths]

@@ -315,7 +315,7 @@ def write_garment(garment: Garment, out_dir: str | Path, *, force: bool = False)
     if garment.correction is not None:
         _author_correction(prim, garment.correction, data_layer)
     if garment.pattern:
-        prim.GetAttribute("fiton:garment:sourcePattern").Set(Sdf.AssetPath(_relative(Path(garment.pattern), out_dir)))
+        prim.GetAttribute("fiton:garment:sourcePattern").Set(_relative(Path(garment.pattern), out_dir))
     with Usd.EditContext(stage, data_layer):
         cloth = _author_cloth(stage, root_path.AppendChild("Cloth"), garment.mesh, garment.uv, garment.resolution_cm)
     material = _author_material(stage, root_path, info, texture_rel)
@@ -463,8 +463,9 @@ def read_garment(path: str | Path) -> Garment:
     fabric = Fabric(**{k: v for k, v in _json_attr(prim, "fabric", path).items() if k in fabric_fields})
     regression = _from_json(_json_attr(prim, "regression", path)) or None
     pattern = prim.GetAttribute("fiton:garment:sourcePattern").Get()
-    pattern_path = (pattern.resolvedPath or pattern.path) if isinstance(pattern, Sdf.AssetPath) and pattern.path \
-        else None
+    if isinstance(pattern, Sdf.AssetPath):  # assets written before it became a string
+        pattern = pattern.path
+    pattern_path = str((Path(path).parent / pattern).resolve()) if pattern else None
     template = str(prim.GetAttribute("fiton:garment:template").Get() or "open-body")
     resolution = data.get("resolutionCm")
     return Garment(info=info, fabric=fabric, mesh=mesh, template=template, pattern=pattern_path,
