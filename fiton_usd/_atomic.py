@@ -147,6 +147,20 @@ def _not_written_by_fiton(folder: Path) -> list[str]:
             if written.get(name) != digest]
 
 
+def _check_writable(path: Path) -> None:
+    """Refuse before any work when the place ``path`` would be written in cannot be written.
+
+    Raises:
+        OutputWriteError: the nearest existing folder above ``path`` is read-only (exit 2).
+    """
+    place = path.parent if path.name else path
+    while not place.exists() and place != place.parent:
+        place = place.parent
+    if place.is_dir() and not os.access(place, os.W_OK | os.X_OK):
+        raise OutputWriteError(f"cannot write in {str(place)!r}: it is read-only (permissions or a read-only "
+                               "file system); choose a folder you can write to. Nothing was written.", 2)
+
+
 def _is_within(inner: Path, outer: Path) -> bool:
     return inner == outer or outer in inner.parents
 
@@ -187,6 +201,7 @@ def check_output_folder(path: str | os.PathLike, kind: str, *, force: bool = Fal
         OutputConflictError: the policy does not let the output replace what is there.
     """
     path = Path(path)
+    _check_writable(Path(os.path.abspath(path)))
     if not (path.exists() or path.is_symlink()):
         return path
     _check_inputs(path, inputs, flag, folder=True)
@@ -228,6 +243,7 @@ def check_output_file(path: str | os.PathLike, kind: str, *, force: bool = False
         OutputConflictError: the policy does not let the output replace what is there.
     """
     path = Path(path)
+    _check_writable(Path(os.path.abspath(path)))
     if not (path.exists() or path.is_symlink()):
         return path
     _check_inputs(path, inputs, flag, folder=path.is_dir())
@@ -261,6 +277,7 @@ def check_collection_folder(path: str | os.PathLike, *, force: bool = False, fla
         OutputConflictError: ``path`` is a file.
     """
     path = Path(path)
+    _check_writable(Path(os.path.abspath(path)) / "frame")  # files go inside it
     if (path.exists() or path.is_symlink()) and not path.is_dir() and not force:
         raise OutputConflictError(
             f"{_flagged(flag, path)} is a file, and this writes files into a folder there; nothing was "
