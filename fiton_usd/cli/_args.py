@@ -56,10 +56,14 @@ def image_size(text: str) -> tuple[int, int]:
 
 
 def variant_selection(text: str) -> tuple[str, str]:
-    """``"upper=tshirt"`` → ``("upper", "tshirt")`` (argparse type)."""
+    """``"top=tshirt"`` → ``("top", "tshirt")`` (argparse type).
+
+    The sets are ``clip`` and, on a look, its garment slots (``top``, ``bottom``, ``full``, ``outer``).
+    """
     name, sep, value = text.partition("=")
     if not sep or not name or not value:
-        raise argparse.ArgumentTypeError(f"{text!r} is not SET=VALUE, e.g. --variant upper=tshirt")
+        raise argparse.ArgumentTypeError(f"{text!r} is not SET=VALUE, e.g. --variant top=tshirt or "
+                                         "--variant clip=apose")
     return name, value
 
 
@@ -84,11 +88,14 @@ def key_values(text: str) -> dict[str, float]:
         try:
             if not sep:
                 raise ValueError
-            out[key.strip()] = float(value)
+            number = float(value)
         except ValueError:
             raise argparse.ArgumentTypeError(
                 f"{item!r} in {text!r} is not NAME=NUMBER (e.g. gender=0.3,weight=0.6)"
             ) from None
+        if key.strip() in out:
+            raise argparse.ArgumentTypeError(f"{key.strip()!r} is given twice in {text!r}; give each name once")
+        out[key.strip()] = number
     if not out:
         raise argparse.ArgumentTypeError(f"{text!r}: give NAME=NUMBER pairs, e.g. gender=0.3")
     return out
@@ -108,6 +115,8 @@ def phenotype_values(text: str) -> dict[str, str]:
             raise argparse.ArgumentTypeError(
                 f"{item!r} in {text!r} is not NAME=VALUE (e.g. gender=0.3,height=1.82m,age=35y)"
             )
+        if key.strip() in out:
+            raise argparse.ArgumentTypeError(f"{key.strip()!r} is given twice in {text!r}; give each name once")
         out[key.strip()] = value.strip()
     if not out:
         raise argparse.ArgumentTypeError(f"{text!r}: give NAME=VALUE pairs, e.g. gender=0.3")

@@ -89,7 +89,10 @@ def run(args: argparse.Namespace) -> int:
     phenotype = resolve_phenotype(model, args.phenotype) if args.phenotype else None
     tone = tuple(DEFAULT_SKIN_TONE) if args.skin_tone is None else tuple(float(v) for v in args.skin_tone)
     if len(tone) != 3 or not all(0 <= v <= 1 for v in tone):
-        raise InputError(f"--skin-tone {args.skin_tone!r}: give three values in [0, 1], e.g. 0.78,0.57,0.47")
+        typed = ",".join(f"{v:g}" for v in tone)  # the values as typed, not a numpy repr
+        problem = (f"{len(tone)} values, not 3" if len(tone) != 3 else
+                   ", ".join(f"{v:g}" for v in tone if not 0 <= v <= 1) + " outside [0, 1]")
+        raise InputError(f"--skin-tone {typed}: {problem}; give three sRGB values in [0, 1], e.g. 0.78,0.57,0.47")
     out = Path(args.out) if args.out else Path("avatars") / args.name
     check_output_folder(out, "avatar", force=args.force, recognise=avatar_folder_kind)  # before any work
     t0 = time.perf_counter()

@@ -1,6 +1,6 @@
 """The ``fiton`` command: ``main(argv) -> int`` with usdchecker's exit codes.
 
-0 success, 1 failed run or failed checks, 2 usage error or unreadable input.
+0 success, 1 failed run or failed checks, 2 usage error or unreadable input, 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -54,6 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
         module.add_parser(sub)
     return parser
 
+
+#: Exit code of a run stopped by Ctrl-C (SIGINT): 128 + 2, the Unix shells' convention.
+INTERRUPTED = 130
 
 #: Commands that never open a stage: they run without USD's diagnostics trap (importing
 #: ``fiton_usd.usd`` costs more than they take).
@@ -134,7 +137,7 @@ def _run(args: argparse.Namespace) -> int:
         return 1
     except KeyboardInterrupt:
         print(f"fiton {args.command}: interrupted; no partial output was kept", file=sys.stderr)
-        return 1
+        return INTERRUPTED
     except OSError as exc:
         # the file system said no (permissions, a full disk, a path of the wrong kind): the path and the fix
         from .._atomic import write_error
@@ -143,6 +146,9 @@ def _run(args: argparse.Namespace) -> int:
         print(f"fiton {args.command}: error: {error}", file=sys.stderr)
         return error.exit_code
     except Exception as exc:
+        if _caused_by_interrupt(exc):  # e.g. Mitsuba's drjit.custom RuntimeError around a Ctrl-C in mi.render
+            print(f"fiton {args.command}: interrupted; no partial output was kept", file=sys.stderr)
+            return INTERRUPTED
         if args.verbose >= 2:
             raise
         print(f"fiton {args.command}: failed: {exc!r} (a bug: run with -vv for the traceback and "
@@ -150,9 +156,29 @@ def _run(args: argparse.Namespace) -> int:
         return 1
 
 
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    """Whether a KeyboardInterrupt is in ``exc``'s chain (``__cause__``/``__context__``).
+
+    Mitsuba turns a Ctrl-C during ``mi.render`` into ``RuntimeError("drjit.custom(<…_RenderOp>):
+    error while performing a custom differentiable operation…")`` raised from the KeyboardInterrupt.
+    """
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def entry() -> None:
-    """Console-script entry point."""
-    sys.exit(main())
+    """Console-script entry point: a Ctrl-C anywhere in :func:`main` (also in its imports) exits 130."""
+    try:
+        code = main()
+    except KeyboardInterrupt:
+        print("fiton: interrupted", file=sys.stderr)
+        code = INTERRUPTED
+    sys.exit(code)
 
 
 if __name__ == "__main__":

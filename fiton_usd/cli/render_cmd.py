@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 
 from ..constants import FIELD_OF_VIEW_DEG, IMAGE_SIDE_PX, SAMPLES_PER_PIXEL, TURNTABLE_FRAMES
@@ -15,13 +16,24 @@ log = logging.getLogger(__name__)
 HELP = "render a stage with Mitsuba: a still or a turntable, PNG (and EXR), contact sheet"
 
 
+def time_code(text: str) -> float:
+    """``"12"`` → ``12.0``: a finite time code (argparse type; ``nan`` and ``inf`` are refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number; give a time code, e.g. 12") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite time code; give a number, e.g. 12")
+    return value
+
+
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subcommand(sub, "render", HELP)
     p.add_argument("stage", metavar="STAGE", help="the stage to render")
-    p.add_argument("--time", type=float, help="time code (default: the stage's start time)")
+    p.add_argument("--time", type=time_code, help="time code (default: the stage's start time)")
     p.add_argument("--clip", help="animation clip (the asset's 'clip' variant), e.g. arms_raise")
     p.add_argument("--variant", type=variant_selection, action="append", default=[], metavar="SET=VALUE",
-                   help="select a variant on the default prim (repeatable)")
+                   help="select a variant on the default prim, e.g. top=tshirt (repeatable)")
     p.add_argument("--mute", action="append", default=[], metavar="STEP",
                    help="mute a build layer (e.g. stitch, materials) to see the stage before that step")
     p.add_argument("--turntable", type=bounded(int, *TURNTABLE_FRAMES, "frames", example=24), default=0, metavar="N",

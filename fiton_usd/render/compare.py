@@ -20,7 +20,10 @@ from ..errors import InputError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["load_other_mesh", "pifu_to_world", "mesh_figures"]
+__all__ = ["load_other_mesh", "pifu_to_world", "mesh_figures", "MESH_FILE_TYPES"]
+
+#: File types :func:`load_other_mesh` reads (trimesh's mesh loaders without extras); PIFu writes OBJ or PLY.
+MESH_FILE_TYPES = ("obj", "ply", "stl", "off", "glb", "gltf")
 
 
 def load_other_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -34,7 +37,8 @@ def load_other_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarra
     corners merged are dropped.
 
     Raises:
-        InputError: the file is missing, unreadable or has no faces.
+        InputError: the file is missing, not of a type in :data:`MESH_FILE_TYPES`, unreadable
+            or has no faces.
     """
     import trimesh
 
@@ -43,6 +47,11 @@ def load_other_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarra
     path = Path(path)
     if not path.is_file():
         raise InputError(f"mesh {str(path)!r} does not exist")
+    file_type = path.suffix.lower().lstrip(".")
+    if file_type not in MESH_FILE_TYPES:
+        types = ", ".join(t.upper() for t in MESH_FILE_TYPES[:-1]) + f" or {MESH_FILE_TYPES[-1].upper()}"
+        raise InputError(f"mesh {str(path)!r}: {'.' + file_type if file_type else 'a file without an ending'} "
+                         f"is not a mesh type fiton reads; give an {types} file (PIFu writes OBJ or PLY)")
     try:
         mesh = trimesh.load(path, process=False, force="mesh")
     except Exception as exc:  # noqa: BLE001 - trimesh raises many kinds for a bad file

@@ -31,6 +31,7 @@ class SurfaceMaterial:
 
     diffuse: tuple[float, float, float] = (0.18, 0.18, 0.18)
     diffuse_texture: str | None = None
+    diffuse_texture_prim: str | None = None  # the UsdUVTexture shader reading it, for messages
     roughness: float = 0.5
     metallic: float = 0.0
     ior: float = 1.5
@@ -94,6 +95,8 @@ def _read_material(prim) -> SurfaceMaterial:
         log.warning("<%s>: material is not a UsdPreviewSurface; rendering it grey", material.GetPath())
         return out
 
+    texture_prims = {}
+
     def value(name):
         inp = shader.GetInput(name)
         if not inp:
@@ -109,6 +112,7 @@ def _read_material(prim) -> SurfaceMaterial:
                         f"<{tex.GetPath()}>: texture @{getattr(asset, 'path', '')}@ does not resolve; "
                         "fix the path or run `fiton validate`"
                     )
+                texture_prims[name] = str(tex.GetPath())
                 return None, asset.resolvedPath
             return None, None
         return inp.Get(), None
@@ -117,6 +121,7 @@ def _read_material(prim) -> SurfaceMaterial:
     if diffuse is not None:
         out.diffuse = tuple(float(c) for c in diffuse)
     out.diffuse_texture = texture
+    out.diffuse_texture_prim = texture_prims.get("diffuseColor")
     for name, attr in (("roughness", "roughness"), ("metallic", "metallic"), ("ior", "ior"),
                        ("clearcoat", "clearcoat"), ("clearcoatRoughness", "clearcoat_roughness"),
                        ("opacity", "opacity")):
@@ -183,47 +188,57 @@ def read_stage(stage, time=None) -> list[RenderMesh]:
     return meshes
 
 
-def _bitmap(mi, resolved_path: str) -> dict:
+def _bitmap(mi, resolved_path: str, used_by: str) -> dict:
     """A bitmap texture of a resolved asset path.
 
-    A file on disk is opened by Mitsuba by name; a file inside a usdz
+    A file on disk is decoded by Mitsuba from its name; a file inside a usdz
     (``Ada.usdz[textures/skin.png]``), which Mitsuba cannot open, is read through
     USD's asset resolver and decoded from its bytes, the same decoder either way.
+    Decoding here rather than in ``load_dict`` lets a file that is not an image be
+    refused naming the file and ``used_by`` (the shader and mesh that read it).
+
+    Raises:
+        InputError: the file is not an image Mitsuba reads.
     """
     from ..usd.stage import in_package, read_asset
 
-    if not in_package(resolved_path):
-        return {"type": "bitmap", "filename": resolved_path}
-    data = read_asset(resolved_path)
-    stream = mi.MemoryStream(len(data))
-    stream.write(data)
-    stream.seek(0)
     try:
-        bitmap = mi.Bitmap(stream)
-    except RuntimeError as exc:
-        raise InputError(f"texture {resolved_path!r}: cannot decode it ({exc})") from exc
+        if not in_package(resolved_path):
+            bitmap = mi.Bitmap(resolved_path)
+        else:
+            data = read_asset(resolved_path)
+            stream = mi.MemoryStream(len(data))
+            stream.write(data)
+            stream.seek(0)
+            bitmap = mi.Bitmap(stream)
+    except RuntimeError as exc:  # Mitsuba's decoders raise RuntimeError ("[Bitmap] Bitmap: Unknown file format!")
+        raise InputError(f"texture {resolved_path!r} (read by {used_by}) is not an image Mitsuba can decode "
+                         f"({exc}); replace it with a PNG, JPEG or OpenEXR file, or point the shader's "
+                         "inputs:file at one") from exc
     return {"type": "bitmap", "bitmap": bitmap}
 
 
-def _bsdf(mi, material: SurfaceMaterial, cache: dict):
+def _bsdf(mi, material: SurfaceMaterial, cache: dict, mesh_path: str = ""):
+    key = (material.diffuse_texture, material.diffuse, material.roughness, material.metallic,
+           material.ior, material.clearcoat, material.clearcoat_roughness, material.vertex_colors)
+    if key in cache:  # a texture shared by meshes is decoded once
+        return cache[key]
     if material.vertex_colors:
         base = {"type": "mesh_attribute", "name": "vertex_color"}
     elif material.diffuse_texture:
-        base = _bitmap(mi, material.diffuse_texture)
+        used_by = f"<{material.diffuse_texture_prim or '?'}>" + (f" for <{mesh_path}>" if mesh_path else "")
+        base = _bitmap(mi, material.diffuse_texture, used_by)
     else:
         base = {"type": "rgb", "value": list(material.diffuse)}
-    key = (material.diffuse_texture, material.diffuse, material.roughness, material.metallic,
-           material.ior, material.clearcoat, material.clearcoat_roughness, material.vertex_colors)
-    if key not in cache:
-        cache[key] = mi.load_dict({
-            "type": "principled",
-            "base_color": base,
-            "roughness": float(np.clip(material.roughness, 0.02, 1.0)),
-            "metallic": float(material.metallic),
-            "eta": float(max(material.ior, 1.0001)),
-            "clearcoat": float(material.clearcoat),
-            "clearcoat_gloss": float(1.0 - material.clearcoat_roughness),
-        })
+    cache[key] = mi.load_dict({
+        "type": "principled",
+        "base_color": base,
+        "roughness": float(np.clip(material.roughness, 0.02, 1.0)),
+        "metallic": float(material.metallic),
+        "eta": float(max(material.ior, 1.0001)),
+        "clearcoat": float(material.clearcoat),
+        "clearcoat_gloss": float(1.0 - material.clearcoat_roughness),
+    })
     return cache[key]
 
 
@@ -310,7 +325,7 @@ def mitsuba_scene(mi, meshes: list[RenderMesh], camera, *, spp: int, ground: boo
     scene.update(studio_rig(mi, lo, hi, ground=ground))
     cache: dict = {}
     for i, m in enumerate(meshes):
-        scene[f"mesh_{i:03d}"] = mitsuba_mesh(mi, m, _bsdf(mi, m.material, cache))
+        scene[f"mesh_{i:03d}"] = mitsuba_mesh(mi, m, _bsdf(mi, m.material, cache, m.path))
     return scene
 
 

@@ -62,9 +62,9 @@ def prepare_stage(path: str | Path, *, clip: str | None = None, variants: Mappin
                                  f"{', '.join(sets.GetNames()) or 'none'}")
             vset = sets.GetVariantSet(name)
             if value not in vset.GetVariantNames():
-                label = "clip" if name == "clip" else f"variant {name}={value!r}"
-                raise InputError(f"<{root.GetPath()}>: no {label} {value!r}; valid: "
-                                 f"{', '.join(vset.GetVariantNames())}")
+                label = f"clip {value!r}" if name == "clip" else f"variant {name}={value!r}"
+                raise InputError(f"<{root.GetPath()}>: no {label}; valid: "
+                                 f"{', '.join(vset.GetVariantNames()) or 'none'}")
             vset.SetVariantSelection(value)
     return stage
 

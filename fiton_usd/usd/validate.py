@@ -394,6 +394,39 @@ def rule_docs(include_usd: bool = True) -> list[tuple[str, str]]:
     return sorted(set(rows))
 
 
+#: File name endings of the stages :func:`open_stage` suggests in a folder.
+_STAGE_SUFFIXES = (".usda", ".usdc", ".usdz")
+
+
+def _root_layers_in(folder: Path) -> list[Path]:
+    """The stages in ``folder`` (and one folder down) worth suggesting: a layer named like its folder
+    (``Ada/Ada.usda``), a text layer naming a ``defaultPrim`` (a fiton root layer does; its build
+    steps' layers do not) or a package."""
+
+    def is_root(file: Path) -> bool:
+        if file.suffix not in _STAGE_SUFFIXES or not file.is_file():
+            return False
+        if file.stem == file.parent.name or file.suffix == ".usdz":
+            return True
+        if file.suffix != ".usda":  # crate layers are build steps (body.usdc)
+            return False
+        try:
+            with file.open("rb") as f:
+                return b"defaultPrim = " in f.read(16384).split(b"\n)\n", 1)[0]  # in the layer's metadata
+        except OSError:
+            return False
+
+    try:
+        entries = sorted(folder.iterdir())
+    except OSError:
+        return []
+    found = [f for f in entries if is_root(f)]
+    if not found:  # a folder of assets (avatars/Ada/Ada.usda, avatars/Pia/Pia.usda)
+        found = [sub / f"{sub.name}{suffix}" for sub in entries if sub.is_dir() for suffix in _STAGE_SUFFIXES
+                 if is_root(sub / f"{sub.name}{suffix}")]
+    return found
+
+
 def open_stage(path: str | Path) -> Usd.Stage:
     """Open a stage or raise :class:`InputError` naming the file.
 
@@ -402,6 +435,10 @@ def open_stage(path: str | Path) -> Usd.Stage:
     refused in seconds, never left to OpenUSD's reader in this process.
     """
     path = Path(path)
+    if path.is_dir():
+        found = _root_layers_in(path)
+        hint = f", e.g. {', '.join(map(str, found[:3]))}" if found else " (a .usda, .usdc or .usdz file)"
+        raise InputError(f"stage {str(path)!r} is a folder; give the stage's root layer{hint}")
     if not path.is_file():
         raise InputError(f"stage {str(path)!r} does not exist")
     from .crate import check_crate_file
