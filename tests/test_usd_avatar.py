@@ -148,7 +148,7 @@ def test_avatar_command_writes_and_reports(tmp_path, capsys):
 @pytest.mark.parametrize("argv, message", [
     (["avatar", "--name", "X", "--phenotype", "height=3.5m"], "height must be"),  # names: test_cli_errors
     (["avatar", "--name", "X", "--model", "open-head"], "needs a body model"),
-    (["avatar", "--name", "X", "--skin-tone", "2,0,0"], "three values in [0, 1]"),
+    (["avatar", "--name", "X", "--skin-tone", "2,0,0"], "three sRGB values in [0, 1]"),
 ])
 def test_avatar_bad_input_exits_2_and_writes_nothing(argv, message, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
