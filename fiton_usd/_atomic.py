@@ -182,6 +182,20 @@ def _check_inputs(path: Path, inputs: Iterable[str | os.PathLike], flag: str, fo
             "you are working in)")
 
 
+def _something_there(path: Path, inputs, flag: str, *, replaced_whole: bool) -> bool:
+    """The checks every output starts with: a writable place; whether something is at ``path``, not an input.
+
+    Raises:
+        OutputWriteError: the place is read-only.
+        OutputConflictError: ``path`` is (or, ``replaced_whole``, holds) an input or the working folder.
+    """
+    _check_writable(Path(os.path.abspath(path)))
+    if not (path.exists() or path.is_symlink()):
+        return False
+    _check_inputs(path, inputs, flag, folder=replaced_whole)
+    return True
+
+
 def check_output_folder(path: str | os.PathLike, kind: str, *, force: bool = False, flag: str = "--out",
                         inputs: Iterable[str | os.PathLike] = (), recognise: Recogniser | None = None) -> Path:
     """Check that a folder output of ``kind`` may be written at ``path`` (see the module docstring).
@@ -201,11 +215,7 @@ def check_output_folder(path: str | os.PathLike, kind: str, *, force: bool = Fal
         OutputConflictError: the policy does not let the output replace what is there.
     """
     path = Path(path)
-    _check_writable(Path(os.path.abspath(path)))
-    if not (path.exists() or path.is_symlink()):
-        return path
-    _check_inputs(path, inputs, flag, folder=True)
-    if force:
+    if not _something_there(path, inputs, flag, replaced_whole=True) or force:
         return path
     if not path.is_dir():
         raise OutputConflictError(
@@ -243,11 +253,7 @@ def check_output_file(path: str | os.PathLike, kind: str, *, force: bool = False
         OutputConflictError: the policy does not let the output replace what is there.
     """
     path = Path(path)
-    _check_writable(Path(os.path.abspath(path)))
-    if not (path.exists() or path.is_symlink()):
-        return path
-    _check_inputs(path, inputs, flag, folder=path.is_dir())
-    if force:
+    if not _something_there(path, inputs, flag, replaced_whole=path.is_dir()) or force:
         return path
     if path.is_dir():
         what = "an empty folder" if not any(path.iterdir()) else f"a folder (it holds {_entries(path)})"
