@@ -26,7 +26,7 @@ demo: setup
 	$(BIN)/fiton validate renders/demo/Kai/Kai.usda
 	$(BIN)/fiton render renders/demo/Kai/Kai.usda --focus head --size 512x512 --spp 32 --denoise --out renders/demo/kai
 	$(BIN)/fiton render renders/demo/Kai/Kai.usda --clip neck_bend --time 12.75 --focus head --size 512x512 --spp 32 --denoise --out renders/demo/kai_bend
-	$(BIN)/fiton build catalog/samples/synthetic_01.png --head open-head --out renders/demo/Sample
+	$(BIN)/fiton build catalog/samples/synthetic_01.png --out renders/demo/Sample
 	$(BIN)/fiton validate renders/demo/Sample/Sample.usda
 	$(BIN)/fiton render renders/demo/Sample/Sample.usda --size 384x512 --spp 16 --denoise --out renders/demo/sample
 	$(BIN)/fiton render renders/demo/Sample/Sample.usda --focus head --size 512x512 --spp 32 --denoise --out renders/demo/sample_head

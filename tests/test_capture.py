@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -223,7 +224,7 @@ def test_detect_command_writes_its_files_and_refuses_empty_photos(rendered_perso
 def test_build_writes_an_asset_a_fit_report_and_an_overlay(rendered_person, tmp_path, capsys):
     result, body, truth = rendered_person
     out = tmp_path / "Pia"
-    assert main(["build", str(result.frames[0]), "--out", str(out)]) == 0
+    assert main(["build", str(result.frames[0]), "--head", "none", "--out", str(out)]) == 0
     report = json.loads((out / "fit.json").read_text())
     assert report["mask_iou_fitted_silhouette"] > 0.8
     seen = [v for v in report["residuals_px"].values() if v is not None]
@@ -244,7 +245,7 @@ def test_build_writes_an_asset_a_fit_report_and_an_overlay(rendered_person, tmp_
 def test_build_with_a_head_fits_the_face_and_stitches_it(rendered_person, tmp_path):
     result, _, _ = rendered_person
     out = tmp_path / "PiaHead"
-    assert main(["build", str(result.frames[0]), "--head", "open-head", "--out", str(out)]) == 0
+    assert main(["build", str(result.frames[0]), "--out", str(out)]) == 0  # the personalised head by default
     report = json.loads((out / "fit.json").read_text())
     assert report["face"]["landmark_residual_px_median"] < 3.0
     # a neutral rendered face: the fit invents no strong expression
@@ -280,7 +281,7 @@ def test_the_face_texture_takes_the_photo_where_the_face_is_seen(rendered_person
 def test_a_known_distance_is_the_fits_scale_cue(rendered_person, tmp_path, open_body):
     result, _, _ = rendered_person
     out = tmp_path / "Far"
-    assert main(["build", str(result.frames[0]), "--distance", "310cm", "--out", str(out)]) == 0
+    assert main(["build", str(result.frames[0]), "--head", "none", "--distance", "310cm", "--out", str(out)]) == 0
     report = json.loads((out / "fit.json").read_text())
     assert report["scale_cue"] == {"distance_m": 3.1, "source": "--distance"}
     assert not any("no scale cue" in w for w in report["warnings"])
@@ -299,7 +300,7 @@ def test_compare_places_a_pifu_style_mesh_in_the_avatars_world(rendered_person, 
 
     result, _, _ = rendered_person
     out = tmp_path / "Cmp"
-    assert main(["build", str(result.frames[0]), "--out", str(out)]) == 0
+    assert main(["build", str(result.frames[0]), "--head", "none", "--out", str(out)]) == 0
     fit = json.loads((out / "fit.json").read_text())
     cam = fit["camera"]
     k, r, t = (np.asarray(cam[key]) for key in ("K", "R", "t"))
@@ -322,3 +323,20 @@ def test_compare_places_a_pifu_style_mesh_in_the_avatars_world(rendered_person, 
     assert figures["fiton"]["components"] == 1 and figures["fiton"]["holes"] == 0
     assert abs(figures["fiton"]["silhouette_iou"] - figures["other"]["silhouette_iou"]) < 0.05
     assert (tmp_path / "cmp" / "compare_sheet.png").is_file()
+
+
+def test_the_build_is_a_library_call_the_command_only_writes(rendered_person, tmp_path):
+    from fiton_usd.errors import InputError
+    from fiton_usd.pipeline import BuildRequest, build, write_build
+
+    result, _, _ = rendered_person
+    request = BuildRequest(photo=Path(result.frames[0]), name="Lib", head=None)
+    built = build(request)
+    assert built.face is None and built.avatar.default_clip == "photo" and "photo" in built.avatar.clips
+    camera = built.report["camera"]
+    assert built.overlay.shape[:2] == (camera["height"], camera["width"]) and built.report["head"] is None
+    root = write_build(built, tmp_path / "Lib", inputs=request.inputs)
+    report = json.loads((tmp_path / "Lib" / "fit.json").read_text())
+    assert root.is_file() and report["asset"] == str(tmp_path / "Lib" / "Lib.usda") and "write_s" in report["timings"]
+    with pytest.raises(InputError, match="--height and --distance"):
+        build(BuildRequest(photo=Path(result.frames[0]), name="X", height_m=1.7, distance_m=3.0))
