@@ -28,6 +28,7 @@ from . import (
     validate_cmd,
 )
 from ._args import DefaultsFormatter
+from .entry import INTERRUPTED
 
 log = logging.getLogger(__name__)
 
@@ -55,8 +56,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-#: Exit code of a run stopped by Ctrl-C (SIGINT): 128 + 2, the Unix shells' convention.
-INTERRUPTED = 130
 
 #: Commands that never open a stage: they run without USD's diagnostics trap (importing
 #: ``fiton_usd.usd`` costs more than they take).
@@ -172,13 +171,10 @@ def _caused_by_interrupt(exc: BaseException) -> bool:
 
 
 def entry() -> None:
-    """Console-script entry point: a Ctrl-C anywhere in :func:`main` (also in its imports) exits 130."""
-    try:
-        code = main()
-    except KeyboardInterrupt:
-        print("fiton: interrupted", file=sys.stderr)
-        code = INTERRUPTED
-    sys.exit(code)
+    """Console-script entry point (see :mod:`fiton_usd.cli.entry`, which the ``fiton`` script runs)."""
+    from .entry import entry as run_entry
+
+    run_entry()
 
 
 if __name__ == "__main__":

@@ -63,14 +63,25 @@ class RenderOptions:
     backdrop: tuple | None = None  # linear RGB (top, bottom) behind the figure; None: the studio grey
 
     def check(self) -> None:
-        if not (16 <= self.width <= 8192 and 16 <= self.height <= 8192):
-            raise InputError(f"--size {self.width}x{self.height}: give 16 to 8192 pixels per side, e.g. 512x512")
-        if not 1 <= self.spp <= 65536:
-            raise InputError(f"--spp {self.spp}: give 1 to 65536 samples per pixel")
+        """The options within the ranges ``fiton render`` states (``constants``), for library callers too.
+
+        Raises:
+            InputError: an option outside its range (named, with the range).
+        """
+        from ..constants import IMAGE_SIDE_PX, SAMPLES_PER_PIXEL, TURNTABLE_FRAMES
+
+        side_lo, side_hi = IMAGE_SIDE_PX
+        if not (side_lo <= self.width <= side_hi and side_lo <= self.height <= side_hi):
+            raise InputError(f"--size {self.width}x{self.height}: give {side_lo} to {side_hi} pixels per side, "
+                             "e.g. 512x512")
+        if not SAMPLES_PER_PIXEL[0] <= self.spp <= SAMPLES_PER_PIXEL[1]:
+            raise InputError(f"--spp {self.spp}: give {SAMPLES_PER_PIXEL[0]} to {SAMPLES_PER_PIXEL[1]} samples "
+                             "per pixel")
         if self.focus not in FOCUS:
             raise InputError(f"--focus {self.focus!r}: valid: {', '.join(FOCUS)}")
-        if self.turntable < 0 or self.turntable > 720:
-            raise InputError(f"--turntable {self.turntable}: give 0 (a still) to 720 frames")
+        if not TURNTABLE_FRAMES[0] <= self.turntable <= TURNTABLE_FRAMES[1]:
+            raise InputError(f"--turntable {self.turntable}: give {TURNTABLE_FRAMES[0]} (a still) to "
+                             f"{TURNTABLE_FRAMES[1]} frames")
 
 
 @dataclass
