@@ -56,7 +56,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-
 #: Commands that never open a stage: they run without USD's diagnostics trap (importing
 #: ``fiton_usd.usd`` costs more than they take).
 _WITHOUT_USD = frozenset({"models", "mesh", "detect"})
