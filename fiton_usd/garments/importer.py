@@ -44,13 +44,13 @@ from __future__ import annotations
 import functools
 import logging
 import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError, ShapeError
+from ..names import is_prim_name
 from ._types import CATEGORIES, SLOTS, BodySurface, ClothMesh, Fabric, Garment, GarmentInfo
 from .body import template_body
 
@@ -106,8 +106,6 @@ MAX_MESH_ELEMENTS = 50_000_000
 
 #: File extensions → reader name (see ``_READERS``).
 SUPPORTED_EXTENSIONS = (".obj", ".glb", ".gltf", ".usd", ".usda", ".usdc", ".usdz")
-
-_IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
 @dataclass
@@ -463,7 +461,7 @@ def registration_offset(points: np.ndarray, body: BodySurface, *, slot: str) -> 
 
 
 def _garment_info(*, garment_id, category, slot, layer, name, size, colour) -> GarmentInfo:
-    if not isinstance(garment_id, str) or not _IDENTIFIER.match(garment_id):
+    if not isinstance(garment_id, str) or not is_prim_name(garment_id):
         raise InputError(f"garment id {garment_id!r} is not a valid USD identifier; "
                          "use letters, digits and underscores, not starting with a digit (e.g. 'tshirt')")
     if category not in CATEGORIES:
