@@ -8,6 +8,9 @@ photo. :func:`write_build` writes it as an asset folder with ``fit.json`` (the
 parameters, the OpenCV camera that reprojects the ``photo`` clip onto the
 photo, residuals, the scale cue used, timings, warnings) and ``overlay.png``.
 ``fiton build``, the batch runner and Python users call the same two functions.
+:func:`make_avatar` is ``fiton avatar``'s flow (an avatar from model parameters),
+:func:`compare` and :func:`write_compare` ``fiton compare``'s (ours beside a
+PIFu-style mesh of the same photo).
 
 One photo fixes the body only up to scale: without a height, a camera distance
 or an EXIF subject distance the size comes from the shape prior and the body's
@@ -29,7 +32,8 @@ from .errors import InputError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["BuildRequest", "BuildResult", "build", "write_build", "DEFAULT_HEAD"]
+__all__ = ["BuildRequest", "BuildResult", "build", "write_build", "DEFAULT_HEAD", "AvatarRequest", "make_avatar",
+           "CompareRequest", "CompareResult", "compare", "compare_inputs", "write_compare", "read_fit_camera"]
 
 #: The head :func:`build` stitches unless told otherwise: the paper's personalised head.
 DEFAULT_HEAD = "open-head"
@@ -280,3 +284,260 @@ def write_build(result: BuildResult, out_dir: str | Path, *, force: bool = False
         atomic_write_text(folder / "fit.json", json.dumps(report, indent=2) + "\n")
 
     return write_avatar(result.avatar, out_dir, extra=extra, force=force, inputs=inputs)
+
+
+# ------------------------------------------------------------------------------------ an avatar from parameters
+@dataclass(frozen=True)
+class AvatarRequest:
+    """What :func:`make_avatar` is asked: a body (and optionally a head) from model parameters.
+
+    Attributes:
+        name: the asset name (a USD prim name).
+        model: body model name, official model file, or a loaded :class:`~fiton_usd.models.BodyModel`.
+        shape: ``(K,)`` shape coefficients, σ units (None: the mean body).
+        phenotype: MakeHuman phenotype values in [0, 1] (open-body), added to ``shape``.
+        head: head model stitched onto the neck (``open-head``, a FLAME file or a loaded
+            :class:`~fiton_usd.models.HeadModel`); None keeps the body's own head.
+        identity: ``(K,)`` head identity coefficients, σ units (needs ``head``).
+        expression: ARKit weights the clips hold, e.g. ``{"jawOpen": 0.3}`` (needs ``head``).
+        align: head alignment, ``procrustes`` or ``paper`` (Kuruppu et al.'s iterative method).
+        allow_scale: accept neck loops whose sizes differ by more than 30 % (the head is scaled).
+        skin_tone: sRGB ``(r, g, b)`` of the skin texture, each in [0, 1] (None: a medium tone).
+        texture_size: skin texture side, pixels.
+        seed: seed of the texture noise.
+    """
+
+    name: str
+    model: object = "open-body"
+    shape: np.ndarray | None = None
+    phenotype: dict | None = None
+    head: object | None = None
+    identity: np.ndarray | None = None
+    expression: dict | None = None
+    align: str = "procrustes"
+    allow_scale: bool = False
+    skin_tone: tuple | None = None
+    texture_size: int = 1024
+    seed: int = 0
+
+
+def make_avatar(request: AvatarRequest):
+    """The avatar of ``request``: the body's, or the body with a head stitched on (see :class:`AvatarRequest`).
+
+    Raises:
+        InputError: a model of the wrong kind, a skin tone outside [0, 1], head options without a head.
+    """
+    from .assemble import assemble_avatar, body_avatar
+    from .assemble.texture import DEFAULT_SKIN_TONE
+    from .models import BodyModel, HeadModel, load
+
+    model = load(request.model) if isinstance(request.model, str | Path) else request.model
+    if not isinstance(model, BodyModel):
+        raise InputError(f"--model {request.model!r} is a {model.kind} model; an avatar needs a body model")
+    tone = tuple(DEFAULT_SKIN_TONE) if request.skin_tone is None else tuple(float(v) for v in request.skin_tone)
+    if len(tone) != 3 or not all(0 <= v <= 1 for v in tone):
+        typed = ",".join(f"{v:g}" for v in tone)  # the values as given, not a numpy repr
+        problem = (f"{len(tone)} values, not 3" if len(tone) != 3 else
+                   ", ".join(f"{v:g}" for v in tone if not 0 <= v <= 1) + " outside [0, 1]")
+        raise InputError(f"--skin-tone {typed}: {problem}; give three sRGB values in [0, 1], e.g. 0.78,0.57,0.47")
+    common = {"name": request.name, "shape": request.shape, "phenotype": request.phenotype, "skin_tone": tone,
+              "texture_size": request.texture_size, "seed": request.seed}
+    if request.head is None:
+        if request.identity is not None or request.expression:
+            raise InputError("--head-identity and --expression need --head (e.g. --head open-head)")
+        return body_avatar(model, **common)
+    head = load(request.head) if isinstance(request.head, str | Path) else request.head
+    if not isinstance(head, HeadModel):
+        raise InputError(f"--head {request.head!r} is a {head.kind} model; give a head model (open-head, FLAME)")
+    return assemble_avatar(model, head, identity=request.identity, expression=request.expression,
+                           align=request.align, allow_scale=request.allow_scale, **common)
+
+
+# ------------------------------------------------------------------------------------ the paper's comparison
+#: What ``fit.json``'s ``camera`` holds, for messages.
+_FIT_CAMERA = "'camera' with K (3x3), R (3x3), t (3 numbers), width and height (positive integers)"
+
+
+@dataclass(frozen=True)
+class CompareRequest:
+    """What :func:`compare` is asked: our avatar beside another reconstruction of the same photo.
+
+    Attributes:
+        avatar: an avatar written by :func:`write_build` (its ``photo`` clip poses it as in the photo).
+        other: the other reconstruction (OBJ/PLY/…, in PIFu's normalised frame).
+        photo: the photo both were made from.
+        mask: the person mask (None: the detector's).
+        fit: the avatar's fit report (None: ``fit.json`` beside ``avatar``).
+        turntable: orbit frames of each.
+        size: ``(width, height)`` of each image, pixels.
+        spp: samples per pixel (denoised).
+    """
+
+    avatar: Path
+    other: Path
+    photo: Path
+    mask: Path | None = None
+    fit: Path | None = None
+    turntable: int = 4
+    size: tuple[int, int] = (384, 512)
+    spp: int = 16
+
+
+@dataclass
+class CompareResult:
+    """What :func:`compare` made: side-by-side frames ``(H, W, 3) float32`` sRGB, their sheet, and the figures."""
+
+    pairs: list[np.ndarray]
+    sheet: np.ndarray
+    figures: dict
+
+
+def read_fit_camera(report: Path) -> dict:
+    """The photo's OpenCV camera from the fit report :func:`write_build` wrote.
+
+    Raises:
+        InputError: the file is not JSON, or holds no camera of the expected shape; the message
+            names the file and what is missing.
+    """
+    from .jsonfile import read_json
+
+    fix = "it must be the fit.json `fiton build` wrote beside the avatar (give it with --fit)"
+    fit = read_json(report, "fit report", fix)
+
+    def bad(what: str) -> InputError:
+        return InputError(f"fit report {str(report)!r}: {what}; {fix}, holding {_FIT_CAMERA}")
+
+    if not isinstance(fit, dict):
+        raise bad(f"holds a JSON {type(fit).__name__}, not an object")
+    camera = fit.get("camera")
+    if not isinstance(camera, dict):
+        raise bad("has no 'camera' object" if camera is None else f"'camera' is a {type(camera).__name__}")
+    for key, shape in (("K", (3, 3)), ("R", (3, 3)), ("t", (3,))):
+        if key not in camera:
+            raise bad(f"'camera' has no {key!r}")
+        try:
+            value = np.asarray(camera[key], dtype=np.float64)
+        except (TypeError, ValueError):
+            value = None
+        if value is None or value.shape != shape or not np.isfinite(value).all():
+            raise bad(f"camera {key!r} is {camera[key]!r}, not {'x'.join(map(str, shape))} finite numbers")
+    for key in ("width", "height"):
+        if key not in camera:
+            raise bad(f"'camera' has no {key!r}")
+        value = camera[key]
+        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+            raise bad(f"camera {key!r} is {value!r}, not a positive integer")
+    return camera
+
+
+def compare_inputs(request: CompareRequest) -> list[Path]:
+    """Every file :func:`compare` reads (the avatar's layers and textures included): no output may replace one.
+
+    Raises:
+        InputError: the avatar is not a readable stage.
+    """
+    from .usd.outputs import stage_dependencies
+    from .usd.validate import open_stage
+
+    open_stage(request.avatar)  # a junk avatar is named as such before its files are listed
+    given = [request.avatar, request.other, request.photo, request.mask, request.fit]
+    return [Path(p) for p in given if p is not None] + stage_dependencies(request.avatar)[0]
+
+
+def compare(request: CompareRequest) -> CompareResult:
+    """Our avatar, posed as in the photo, beside the other mesh placed in its world (the paper's figure).
+
+    Both are rendered with the same camera, lights and orbit; the figures are each one's
+    silhouette IoU against the photo's person mask and its mesh health (components, holes,
+    non-manifold edges; ours welded at its UV seams first).
+
+    Raises:
+        InputError: the avatar has no fit report, or an input is unreadable.
+    """
+    import math
+
+    from .capture import observe
+    from .capture.masks import mask_iou, read_mask
+    from .geometry import weld_by_position
+    from .imageio import linear_to_srgb, srgb_to_linear
+    from .render._mitsuba import load_mitsuba
+    from .render.camera import Camera, frame_bounds
+    from .render.compare import load_other_mesh, mesh_figures, pifu_to_world
+    from .render.raster import silhouette
+    from .render.render import contact_sheet, denoise, render_frames
+    from .render.scene import RenderMesh, SurfaceMaterial, mitsuba_scene, read_stage
+    from .usd.avatar import vertex_normals
+    from .usd.stage import prepare_stage
+
+    stage_path = Path(request.avatar)
+    report = Path(request.fit) if request.fit else stage_path.parent / "fit.json"
+    if not report.is_file():
+        raise InputError(f"{report} is missing: fiton compare needs an avatar written by `fiton build` "
+                         "(its fit.json beside the stage, or given with --fit)")
+    camera = read_fit_camera(report)
+    stage = prepare_stage(stage_path)
+    if "photo" in stage.GetDefaultPrim().GetVariantSet("clip").GetVariantNames():
+        stage = prepare_stage(stage_path, clip="photo")
+    ours = read_stage(stage, None)
+    r, t = np.asarray(camera["R"]), np.asarray(camera["t"])
+    skin = max(ours, key=lambda m: len(m.points))
+    depth = float(np.median((skin.points @ r.T + t)[:, 2]))
+    vertices, faces, colors = load_other_mesh(request.other)
+    placed = pifu_to_world(vertices, camera, depth)
+    other = RenderMesh(path="/Other", points=placed.astype(np.float32), triangles=faces.astype(np.uint32),
+                       normals=vertex_normals(placed, faces), uv=None,
+                       material=SurfaceMaterial(diffuse=(0.5, 0.5, 0.5), vertex_colors=colors is not None),
+                       colors=None if colors is None else srgb_to_linear(colors))
+    # figures: silhouettes against the photo's mask, and mesh health
+    if request.mask is None:
+        person_mask = observe(request.photo).mask
+    else:
+        person_mask = read_mask(request.mask, (camera["height"], camera["width"]))
+    photo_cam = Camera.from_opencv(camera["K"], camera["R"], camera["t"], camera["width"], camera["height"])
+    figures = {}
+    for label, meshes in (("fiton", ours), ("other", [other])):
+        sil = np.zeros((camera["height"], camera["width"]), bool)
+        for m in meshes:
+            sil |= silhouette(m.points, m.triangles.astype(np.int64), photo_cam)
+        if label == "fiton":  # render meshes are split at UV seams: weld them back for the topology figures
+            welded, welded_faces, _ = weld_by_position(skin.points, skin.triangles.astype(np.int64))
+            health = mesh_figures(welded, welded_faces)
+        else:
+            health = mesh_figures(placed, faces)
+        figures[label] = {"silhouette_iou": None if person_mask is None else mask_iou(sil, person_mask), **health}
+    # renders: the same camera, lights and orbit for both
+    mi = load_mitsuba()
+    lo = np.minimum(np.min([m.points.min(0) for m in ours], axis=0), placed.min(0))
+    hi = np.maximum(np.max([m.points.max(0) for m in ours], axis=0), placed.max(0))
+    w, h = request.size
+    cam = frame_bounds(lo, hi, width=w, height=h)
+    centre = 0.5 * (lo + hi)
+    n = max(1, request.turntable)
+    cams = [cam.orbit(2 * math.pi * k / n, centre) for k in range(n)]
+    rows = {}
+    for label, meshes in (("fiton", ours), ("other", [other])):
+        scene = mi.load_dict(mitsuba_scene(mi, meshes, cam, spp=request.spp, aovs=True))
+        rows[label] = [linear_to_srgb(denoise(rgba[..., :3], albedo, normal) + (1 - rgba[..., 3:4]) * 0.2)
+                       for rgba, albedo, normal, _ in render_frames(mi, scene, cams, spp=request.spp, aovs=True)]
+    pairs = [np.concatenate([a, b], axis=1) for a, b in zip(rows["fiton"], rows["other"], strict=True)]
+    return CompareResult(pairs=pairs, sheet=contact_sheet(pairs, columns=min(2, len(pairs))), figures=figures)
+
+
+def write_compare(result: CompareResult, out_dir: str | Path, *, force: bool = False, inputs=()) -> Path:
+    """Write ``compare_####.png``, ``compare_sheet.png`` and ``figures.json`` as one folder; return it.
+
+    The folder follows the output policy (:mod:`fiton_usd._atomic`, kind ``comparison``).
+
+    Raises:
+        OutputConflictError: ``out_dir`` holds something the policy does not let it replace.
+    """
+    from ._atomic import atomic_directory
+    from .imageio import write_image
+
+    out_dir = Path(out_dir)
+    with atomic_directory(out_dir, kind="comparison", force=force, inputs=inputs) as tmp:
+        for k, pair in enumerate(result.pairs):
+            write_image(tmp / f"compare_{k:04d}.png", pair)
+        write_image(tmp / "compare_sheet.png", result.sheet)
+        (tmp / "figures.json").write_text(json.dumps(result.figures, indent=2) + "\n")
+    return out_dir

@@ -69,9 +69,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     from .._atomic import check_output_folder
-    from ..assemble import assemble_avatar, body_avatar
-    from ..assemble.texture import DEFAULT_SKIN_TONE
-    from ..models import BodyModel, load
+    from ..models import BodyModel, HeadModel, load
+    from ..pipeline import AvatarRequest, make_avatar
     from ..usd import write_avatar
     from ..usd.outputs import avatar_folder_kind
 
@@ -86,31 +85,22 @@ def run(args: argparse.Namespace) -> int:
     if args.shape is not None:
         warn_outside_trained_range("--shape", args.shape, *(r[: len(args.shape)] for r in model.shape_range()),
                                    model_name=model.name)
-    phenotype = resolve_phenotype(model, args.phenotype) if args.phenotype else None
-    tone = tuple(DEFAULT_SKIN_TONE) if args.skin_tone is None else tuple(float(v) for v in args.skin_tone)
-    if len(tone) != 3 or not all(0 <= v <= 1 for v in tone):
-        typed = ",".join(f"{v:g}" for v in tone)  # the values as typed, not a numpy repr
-        problem = (f"{len(tone)} values, not 3" if len(tone) != 3 else
-                   ", ".join(f"{v:g}" for v in tone if not 0 <= v <= 1) + " outside [0, 1]")
-        raise InputError(f"--skin-tone {typed}: {problem}; give three sRGB values in [0, 1], e.g. 0.78,0.57,0.47")
-    out = Path(args.out) if args.out else Path("avatars") / args.name
-    check_output_folder(out, "avatar", force=args.force, recognise=avatar_folder_kind)  # before any work
-    t0 = time.perf_counter()
-    if args.head is None:
-        avatar = body_avatar(model, name=args.name, shape=args.shape, phenotype=phenotype,
-                             skin_tone=tone, texture_size=args.texture_size, seed=args.seed)
-    else:
-        from ..models import HeadModel
-
+    head = None
+    if args.head is not None:
         head = load(args.head)
         if not isinstance(head, HeadModel):
             raise InputError(f"--head {args.head!r} is a {head.kind} model; give a head model (open-head, FLAME)")
         _warn_head_ranges(head, args)
-        avatar = assemble_avatar(model, head, name=args.name, shape=args.shape, phenotype=phenotype,
-                                 identity=args.head_identity, expression=args.expression,
-                                 align=args.align or ALIGN_METHODS[0],
-                                 allow_scale=args.allow_scale, skin_tone=tone, texture_size=args.texture_size,
-                                 seed=args.seed)
+    request = AvatarRequest(name=args.name, model=model, shape=args.shape,
+                            phenotype=resolve_phenotype(model, args.phenotype) if args.phenotype else None,
+                            head=head, identity=args.head_identity, expression=args.expression,
+                            align=args.align or ALIGN_METHODS[0], allow_scale=args.allow_scale,
+                            skin_tone=None if args.skin_tone is None else tuple(args.skin_tone),
+                            texture_size=args.texture_size, seed=args.seed)
+    out = Path(args.out) if args.out else Path("avatars") / args.name
+    check_output_folder(out, "avatar", force=args.force, recognise=avatar_folder_kind)  # before any work
+    t0 = time.perf_counter()
+    avatar = make_avatar(request)
     root = write_avatar(avatar, out, force=args.force)
     skin = avatar.parts[0]  # the skin: the body's, or the stitched body and head
     height = float(skin.points[:, 1].max() - skin.points[:, 1].min())
