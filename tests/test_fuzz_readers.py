@@ -721,24 +721,16 @@ def model_seeds():
     return {"pkl": pkl, "flame": flame_pkl, "npz": npz_bytes}, payloads
 
 
+@pytest.mark.parametrize("suffix, name", [(".pkl", "SMPL_NEUTRAL.pkl"), (".npz", "SMPLX_NEUTRAL.npz")],
+                         ids=["pickle", "npz"])
 @FUZZ
 @given(data=st.data())
-def test_pickle_model_files_of_any_content_load_or_raise_fiton_errors(scratch, data):
+def test_model_files_of_any_content_load_or_raise_fiton_errors(scratch, data, suffix, name):
     from fiton_usd import models
 
     seeds, payloads = model_seeds()
-    content = data.draw(model_files(seeds, payloads, ".pkl"))
-    check_reader(scratch, "SMPL_NEUTRAL.pkl", content, models.load)
-
-
-@FUZZ
-@given(data=st.data())
-def test_npz_model_files_of_any_content_load_or_raise_fiton_errors(scratch, data):
-    from fiton_usd import models
-
-    seeds, payloads = model_seeds()
-    content = data.draw(model_files(seeds, payloads, ".npz"))
-    check_reader(scratch, "SMPLX_NEUTRAL.npz", content, models.load)
+    content = data.draw(model_files(seeds, payloads, suffix))
+    check_reader(scratch, name, content, models.load)
 
 
 # ---------------------------------------------------------------- stage paths
