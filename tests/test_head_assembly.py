@@ -257,3 +257,17 @@ def test_self_intersection_counter_sees_a_crossing():
     assert geometry.self_intersections(pts, np.array([[0, 1, 2], [3, 4, 5]])) > 0
     pts[3:, 2] += 1.0  # lift the second triangle clear of the first
     assert geometry.self_intersections(pts, np.array([[0, 1, 2], [3, 4, 5]])) == 0
+
+
+def test_the_stitched_meshs_material_subsets_cover_every_face_once(stage_path):
+    # Blender's USD import binds subsets only: a face in none of them would take the head's material
+    from pxr import Usd, UsdGeom, UsdShade
+
+    stage = Usd.Stage.Open(str(stage_path))
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/Kai/Character/Body/Stitched"))
+    subsets = UsdGeom.Subset.GetGeomSubsets(mesh, UsdGeom.Tokens.face, "materialBind")
+    faces = np.concatenate([np.asarray(s.GetIndicesAttr().Get()) for s in subsets])
+    assert sorted(faces.tolist()) == list(range(len(mesh.GetFaceVertexCountsAttr().Get())))
+    bound = {s.GetPrim().GetName(): UsdShade.MaterialBindingAPI(s.GetPrim()).ComputeBoundMaterial()[0].GetPath().name
+             for s in subsets}
+    assert bound == {"body": "Skin", "head": "Head"}

@@ -293,11 +293,14 @@ def assemble_avatar(
                                            axis=-1), axis=-1)
         face_uv[st.bridge_faces] = loop_uv[nearest]
     head_faces = np.flatnonzero(st.face_source == 1)
+    # the subsets cover every face: importers (Blender's) bind only subsets, not the mesh's rest
+    body_faces = np.flatnonzero(st.face_source != 1)
 
     skin = MeshPart(
         name="Stitched", points=st.points.astype(np.float32), faces=st.triangles.astype(np.int32), uv=uv,
         face_uv_indices=face_uv.astype(np.int32), joint_indices=idx, joint_weights=w, material="Skin",
-        blend_shapes=blend, subsets={"head": (head_faces.astype(np.int32), "Head")},
+        blend_shapes=blend, subsets={"body": (body_faces.astype(np.int32), "Skin"),
+                                      "head": (head_faces.astype(np.int32), "Head")},
     )
     parts = [skin]
     textures = dict(base.textures)
