@@ -188,8 +188,9 @@ def _scale_cue(request: BuildRequest, photo) -> tuple[float | None, str, list[st
     return distance, source, warnings
 
 
-def _photo_hair(request: BuildRequest, model, shape: np.ndarray, obs, skin) -> tuple[dict, str | None, dict, list]:
-    """The hair of a build: read from the photo (style, colour, brows), grown on the body.
+def _photo_hair(request: BuildRequest, model, shape: np.ndarray, avatar, obs, skin
+                ) -> tuple[dict, str | None, dict, list]:
+    """The hair of a build: read from the photo (style, colour, brows), grown on the avatar's head.
 
     Returns the avatar's ``hair`` (style id → strands: the style, the catalogue's brows
     and lashes in the photo's colours), the selected style (None: bald), ``fit.json``'s
@@ -201,7 +202,7 @@ def _photo_hair(request: BuildRequest, model, shape: np.ndarray, obs, skin) -> t
     from .hair.catalog import list_styles
     from .hair.constants import AVATAR_DENSITY
     from .hair.photo import hair_colour_from_srgb, read_hair
-    from .hair.strands import grow_strands
+    from .hair.transfer import grow_for_avatar
 
     reading = read_hair(obs.photo.pixels, face_landmarks=obs.face, keypoints=obs.keypoints, person_mask=obs.mask,
                         gain_linear=skin.photo_gain_linear)
@@ -214,10 +215,10 @@ def _photo_hair(request: BuildRequest, model, shape: np.ndarray, obs, skin) -> t
         return {}, None, record, warnings
     colour = reading.colour or HairColour()
     brows = colour if reading.eyebrow_colour is None else hair_colour_from_srgb(reading.eyebrow_colour)[0]
-    grown = {style: grow_strands(style, model, shape, colour=colour, density=AVATAR_DENSITY)}
+    grown = {style: grow_for_avatar(style, model, shape, avatar, colour=colour, density=AVATAR_DENSITY)}
     for kind, tint in (("eyebrows", brows), ("eyelashes", brows)):
         for sid in list_styles(kind=kind)[:1]:
-            grown[sid] = grow_strands(sid, model, shape, colour=tint)
+            grown[sid] = grow_for_avatar(sid, model, shape, avatar, colour=tint)
     return grown, style, record, warnings
 
 
@@ -290,8 +291,8 @@ def build(request: BuildRequest) -> BuildResult:
     hair_record, hair_warnings = None, []
     if request.hair != "none":
         t3 = time.perf_counter()
-        avatar.hair, avatar.hair_selection, hair_record, hair_warnings = _photo_hair(request, model, fit.shape, obs,
-                                                                                     skin)
+        avatar.hair, avatar.hair_selection, hair_record, hair_warnings = _photo_hair(request, model, fit.shape,
+                                                                                     avatar, obs, skin)
         timings["hair_s"] = time.perf_counter() - t3
     # the photo clip: the fitted pose, with the face fit's head correction
     pose = np.zeros((len(avatar.joint_names), 3))
@@ -447,14 +448,13 @@ def make_avatar(request: AvatarRequest):
             raise InputError(f"--head {request.head!r} is a {head.kind} model; give a head model (open-head, FLAME)")
         avatar = assemble_avatar(model, head, identity=request.identity, expression=request.expression,
                                  align=request.align, allow_scale=request.allow_scale, **common)
-    if hair_ids:  # grown on the body's shape, rest pose; usd.write_avatar writes them as the hair step
-        from .hair.strands import grow_strands
+    if hair_ids:  # grown on the avatar's own head, rest pose; usd.write_avatar writes them as the hair step
+        from .hair.constants import AVATAR_DENSITY
+        from .hair.transfer import grow_for_avatar
 
         shape = np.asarray(avatar.record["shape"], dtype=np.float64)
-        from .hair.constants import AVATAR_DENSITY
-
-        avatar.hair = {sid: grow_strands(sid, model, shape, seed=request.seed,
-                                         density=AVATAR_DENSITY if sid == request.hair else 1.0)
+        avatar.hair = {sid: grow_for_avatar(sid, model, shape, avatar, seed=request.seed,
+                                            density=AVATAR_DENSITY if sid == request.hair else 1.0)
                        for sid in hair_ids}
         avatar.hair_selection = request.hair
     return avatar

@@ -1,0 +1,83 @@
+"""Hair on a stitched head: grown on the body's scalp, carried onto the head the avatar really has."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fiton_usd.garments.skinning import closest_points
+from fiton_usd.hair.constants import HAIR_CLEARANCE_M
+from fiton_usd.hair.strands import ROOT_REPEATS, _vertex_normals, grow_strands
+from fiton_usd.hair.transfer import carry_onto_surface, root_offsets, skin_triangles
+from fiton_usd.pipeline import AvatarRequest, make_avatar
+
+#: Roots are float32 points on a float64 surface: 1 µm is far below a strand's width.
+ROOT_TOLERANCE_M = 1e-6
+
+
+@pytest.fixture(scope="module")
+def kai(open_body):
+    """The demo's Kai: the open head (a personalised identity) stitched on, short02 hair."""
+    return make_avatar(AvatarRequest(name="Kai", model=open_body, head="open-head",
+                                     identity=np.array([1.0, -0.5, 0.5]), hair="short02"))
+
+
+def _skin(avatar):
+    part = avatar.parts[0]
+    return np.asarray(part.points, dtype=np.float64), skin_triangles(part.faces)
+
+
+def _signed_distance(points, vertices, triangles):
+    tri, bary, dist, closest = closest_points(points, vertices, triangles)
+    normal = np.einsum("nk,nkd->nd", bary, _vertex_normals(vertices, triangles)[triangles[tri]])
+    side = np.einsum("nd,nd->n", points - closest, normal)
+    return np.where(side < 0, -dist, dist)
+
+
+def test_body_grown_hair_lies_inside_a_stitched_head(open_body, kai):
+    """Why the carry exists: strands grown on the body's scalp sit under the stitched head's skin."""
+    vertices, triangles = _skin(kai)
+    grown = grow_strands("short02", open_body, np.asarray(kai.record["shape"]), density=0.5)
+    assert np.median(root_offsets(grown, vertices, triangles)) > 3e-4  # the personalised scalp is elsewhere
+    inside = _signed_distance(grown.points.astype(np.float64), vertices, triangles) < 0
+    assert inside.mean() > 0.01  # short hair hugs the scalp: some of it is hidden inside the head
+
+
+def test_carried_roots_on_the_stitched_scalp_and_strands_outside(kai):
+    vertices, triangles = _skin(kai)
+    for sid, strands in kai.hair.items():
+        assert root_offsets(strands, vertices, triangles).max() < ROOT_TOLERANCE_M, sid
+        starts = np.concatenate([[0], np.cumsum(strands.counts)[:-1]])
+        free = np.ones(len(strands.points), bool)
+        for r in range(ROOT_REPEATS):
+            free[starts + r] = False
+        clearance = HAIR_CLEARANCE_M if strands.style.kind == "hair" else 0.3e-3
+        d = _signed_distance(strands.points[free].astype(np.float64), vertices, triangles)
+        assert d.min() > 0.9 * clearance, (sid, d.min())  # creases (eyelids) push along one normal
+        np.testing.assert_allclose(strands.joint_weights.sum(axis=1), 1.0, atol=1e-5)
+
+
+def test_carried_roots_skin_with_the_scalp(kai):
+    """A root takes its triangle's shared weights (or its corner's): skinned, it stays on the skinned scalp."""
+    vertices, triangles = _skin(kai)
+    part = kai.parts[0]
+    strands = kai.hair["short02"]
+    starts = np.concatenate([[0], np.cumsum(strands.counts)[:-1]])
+    tri, bary, _, _ = closest_points(strands.points[starts].astype(np.float64), vertices, triangles)
+    corners = triangles[tri]
+    j = max(int(part.joint_indices.max()), int(strands.joint_indices.max())) + 1
+    dense = np.zeros((len(vertices), j))
+    np.add.at(dense, (np.arange(len(vertices))[:, None], part.joint_indices), part.joint_weights)
+    root = np.zeros((len(starts), j))
+    np.add.at(root, (np.arange(len(starts))[:, None], strands.joint_indices[starts]), strands.joint_weights[starts])
+    blended = np.einsum("sk,skj->sj", bary, dense[corners])
+    np.testing.assert_allclose(root, blended, atol=2e-5)
+
+
+def test_carry_checks_the_skin_arrays(kai):
+    vertices, triangles = _skin(kai)
+    part = kai.parts[0]
+    with pytest.raises(Exception, match="joint indices"):
+        carry_onto_surface(kai.hair["short02"], vertices, triangles, part.joint_indices[:10], part.joint_weights)
+    with pytest.raises(Exception, match="quads"):
+        skin_triangles(np.zeros((4, 5), dtype=np.int64))
