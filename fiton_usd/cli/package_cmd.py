@@ -17,7 +17,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("stage", metavar="STAGE", help="the asset's root layer")
     p.add_argument("--usdz", required=True, metavar="OUT.usdz", help="the package to write")
     p.add_argument("--arkit", action="store_true",
-                   help="ARKit's packager: flattens the stage, baking in one selection of each variant set")
+                   help="ARKit's packager: flattens the stage, baking in one selection of each variant set, and "
+                        "hair curves into cards (ARKit's viewers draw no curves); checked by ARKit's rules")
     p.add_argument("--variant", type=variant_selection, action="append", default=[], metavar="SET=VALUE",
                    help="with --arkit: the variant to bake in (repeatable)")
     add_force(p, "the --usdz file")
@@ -32,5 +33,6 @@ def run(args: argparse.Namespace) -> int:
     for f in findings:
         print(f)
     errors = [f for f in findings if f.severity == "error"]
-    print(f"wrote {args.usdz}: usdz validators {'failed' if errors else 'passed'} ({len(findings)} findings)")
+    checks = "usdz validators and ARKit rules" if args.arkit else "usdz validators"
+    print(f"wrote {args.usdz}: {checks} {'failed' if errors else 'passed'} ({len(findings)} findings)")
     return 1 if errors else 0

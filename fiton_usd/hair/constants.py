@@ -65,3 +65,41 @@ HM08_SHOULDER_Y = 1.39
 #: frame with hair stays within 2× the bald frame's time (tools/bench_render.py, bob01: 2.18× at
 #: density 1, 1.93× at 0.5).
 AVATAR_DENSITY = 0.5
+
+# ------------------------------------------------------------------------------------------- cards
+#: A card's width over the median distance between neighbouring guide roots: wider than the spacing,
+#: so neighbouring cards overlap and no scalp shows between them (a guide stands for its children,
+#: which lie up to about one spacing from it).
+CARD_WIDTH_PER_SPACING = 1.8
+#: Card widths are kept within these, metres: 1 mm (a brow hair's card) to 2.5 cm (the MakeHuman
+#: shells' widest cards, about 2 cm, see GROW_STEP_M).
+CARD_MIN_WIDTH_M = 1.0e-3
+CARD_MAX_WIDTH_M = 2.5e-2
+#: A card narrows to this fraction of its width at the tip (a lock of hair gathers towards its end).
+CARD_TIP_WIDTH_FRACTION = 0.7
+#: A card's root edge is this fraction of its width, widening to the full width at its next row (a lock
+#: springs from a smaller patch of scalp): the edge's ends stay within CARD_ROOT_TOLERANCE_M of a curved scalp.
+CARD_ROOT_WIDTH_FRACTION = 0.5
+#: Below this, ``|tangent x root normal|`` gives no card direction (a strand leaving the scalp
+#: along its normal); the card takes the direction of its nearest point that has one.
+CARD_DEGENERATE_SINE = 0.2
+#: The strand-alpha texture: pixels (width x height; strands run down the height, root at the top),
+#: and how many strand patterns it holds side by side (cards pick one, so neighbours differ).
+CARD_TEXTURE_WIDTH = 256
+CARD_TEXTURE_HEIGHT = 512
+CARD_TEXTURE_PATTERNS = 4
+#: Strands drawn across one pattern (one card): "a few strands wide" in geometry, many in the texture.
+CARD_TEXTURE_STRANDS = 28
+#: Drawn strand widths, texture pixels, at the root and at the tip (a 64-pixel pattern over a 1-2 cm
+#: card: about 0.5 mm at the root, a few strands' width).
+CARD_STRAND_ROOT_PX = 2.4
+CARD_STRAND_TIP_PX = 0.7
+#: The last fraction of a drawn strand fades out (alpha to 0): tips without a hard end.
+CARD_TIP_FADE = 0.2
+#: USD ``opacityThreshold`` of the cards' UsdPreviewSurface: texels more opaque than this are drawn,
+#: the rest cut out (ARKit's viewers sort no transparent layers; a cutout needs no sorting).
+CARD_OPACITY_THRESHOLD = 0.35
+#: Every card's root edge lies on the scalp within this, metres: its ends sit in the scalp's tangent
+#: plane, which leaves a curved head by ``(e/2)^2 / (2 R)`` for an edge ``e``: 0.4 mm for the widest
+#: root edge (1.25 cm) where the skull curves with a 5 cm radius.
+CARD_ROOT_TOLERANCE_M = 1.0e-3

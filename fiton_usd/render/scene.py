@@ -7,7 +7,9 @@ bound ``UsdPreviewSurface`` read into plain values; :func:`read_curves` the
 visible ``BasisCurves`` (hair), skinned the same way. :func:`mitsuba_scene` turns
 that into a Mitsuba scene dict: principled BSDFs with bitmap textures, hair as
 Mitsuba's ``bsplinecurve``/``linearcurve`` shapes with its ``hair`` BSDF (Chiang
-et al. 2016: the style's melanin concentrations and roughness), key, fill and
+et al. 2016: the style's melanin concentrations and roughness), a mesh whose
+opacity reads a texture (hair cards) under Mitsuba's ``mask`` (cut at its
+``opacityThreshold``; two-sided when the mesh is ``doubleSided``), key, fill and
 rim area lights, a soft environment and a ground plane that catches contact
 shadows. Only this package imports ``mitsuba``.
 """
@@ -43,6 +45,11 @@ class SurfaceMaterial:
     clearcoat: float = 0.0
     clearcoat_roughness: float = 0.01
     opacity: float = 1.0
+    # an opacity read from a texture (hair cards): the file, its channel (0-3: r, g, b, a), and
+    # UsdPreviewSurface's opacityThreshold (above 0: a cutout, texels below it are cut away)
+    opacity_texture: str | None = None
+    opacity_channel: int = 3
+    opacity_threshold: float = 0.0
     vertex_colors: bool = False  # the base colour is the mesh's per-vertex colour (PIFu-style outputs)
 
 
@@ -57,6 +64,7 @@ class RenderMesh:
     uv: np.ndarray | None
     material: SurfaceMaterial = field(default_factory=SurfaceMaterial)
     colors: np.ndarray | None = None  # (V, 3) linear RGB, with material.vertex_colors
+    double_sided: bool = False  # USD doubleSided: both sides shade (hair cards)
 
 
 def split_face_varying(faces: np.ndarray, face_uv: np.ndarray | None):
@@ -101,6 +109,7 @@ def _read_material(prim) -> SurfaceMaterial:
         return out
 
     texture_prims = {}
+    outputs = {}
 
     def value(name):
         inp = shader.GetInput(name)
@@ -118,6 +127,7 @@ def _read_material(prim) -> SurfaceMaterial:
                         "fix the path or run `fiton validate`"
                     )
                 texture_prims[name] = str(tex.GetPath())
+                outputs[name] = str(inp.GetConnectedSources()[0][0].sourceName)
                 return None, asset.resolvedPath
             return None, None
         return inp.Get(), None
@@ -129,10 +139,13 @@ def _read_material(prim) -> SurfaceMaterial:
     out.diffuse_texture_prim = texture_prims.get("diffuseColor")
     for name, attr in (("roughness", "roughness"), ("metallic", "metallic"), ("ior", "ior"),
                        ("clearcoat", "clearcoat"), ("clearcoatRoughness", "clearcoat_roughness"),
-                       ("opacity", "opacity")):
-        v, _ = value(name)
+                       ("opacity", "opacity"), ("opacityThreshold", "opacity_threshold")):
+        v, file = value(name)
         if v is not None:
             setattr(out, attr, float(v))
+        elif file is not None and name == "opacity":
+            out.opacity_texture = file
+            out.opacity_channel = "rgba".find(outputs.get(name, "a")[:1]) % 4
     return out
 
 
@@ -187,7 +200,8 @@ def read_stage(stage, time=None) -> list[RenderMesh]:
             uv = uv_values[uv_of].astype(np.float32)
         meshes.append(RenderMesh(
             path=path, points=pts[vertex_of].astype(np.float32), triangles=tris.astype(np.uint32),
-            normals=normals[vertex_of], uv=uv, material=_read_material(prim)))
+            normals=normals[vertex_of], uv=uv, material=_read_material(prim),
+            double_sided=bool(mesh.GetDoubleSidedAttr().Get())))
     if not meshes:
         raise InputError(f"{stage.GetRootLayer().identifier}: no visible mesh to render")
     return meshes
@@ -235,9 +249,24 @@ def _bitmap(mi, resolved_path: str, used_by: str) -> dict:
     return {"type": "bitmap", "bitmap": bitmap}
 
 
-def _bsdf(mi, material: SurfaceMaterial, cache: dict, mesh_path: str = ""):
+def _opacity_bitmap(mi, material: SurfaceMaterial, used_by: str) -> dict:
+    """The opacity texture's channel as a one-channel bitmap, cut at ``opacity_threshold`` when it is above 0."""
+    decoded = _bitmap(mi, material.opacity_texture, used_by)["bitmap"]
+    pixels = np.asarray(decoded, dtype=np.float32)
+    if pixels.ndim == 2:
+        pixels = pixels[..., None]
+    if np.asarray(decoded).dtype == np.uint8:
+        pixels = pixels / 255.0
+    channel = pixels[..., min(material.opacity_channel, pixels.shape[2] - 1)]
+    if material.opacity_threshold > 0:
+        channel = (channel >= material.opacity_threshold).astype(np.float32)
+    return {"type": "bitmap", "bitmap": mi.Bitmap(np.ascontiguousarray(channel[..., None])), "raw": True}
+
+
+def _bsdf(mi, material: SurfaceMaterial, cache: dict, mesh_path: str = "", double_sided: bool = False):
     key = (material.diffuse_texture, material.diffuse, material.roughness, material.metallic,
-           material.ior, material.clearcoat, material.clearcoat_roughness, material.vertex_colors)
+           material.ior, material.clearcoat, material.clearcoat_roughness, material.vertex_colors,
+           material.opacity_texture, material.opacity_channel, material.opacity_threshold, double_sided)
     if key in cache:  # a texture shared by meshes is decoded once
         return cache[key]
     if material.vertex_colors:
@@ -247,7 +276,7 @@ def _bsdf(mi, material: SurfaceMaterial, cache: dict, mesh_path: str = ""):
         base = _bitmap(mi, material.diffuse_texture, used_by)
     else:
         base = {"type": "rgb", "value": list(material.diffuse)}
-    cache[key] = mi.load_dict({
+    bsdf = {
         "type": "principled",
         "base_color": base,
         "roughness": float(np.clip(material.roughness, 0.02, 1.0)),
@@ -255,7 +284,13 @@ def _bsdf(mi, material: SurfaceMaterial, cache: dict, mesh_path: str = ""):
         "eta": float(max(material.ior, 1.0001)),
         "clearcoat": float(material.clearcoat),
         "clearcoat_gloss": float(1.0 - material.clearcoat_roughness),
-    })
+    }
+    if material.opacity_texture:  # Mitsuba's mask: see-through where the texture is transparent
+        if double_sided:  # a card shades on both sides (other double-sided meshes render as before)
+            bsdf = {"type": "twosided", "material": bsdf}
+        used_by = f"<{mesh_path}>'s opacity"
+        bsdf = {"type": "mask", "opacity": _opacity_bitmap(mi, material, used_by), "material": bsdf}
+    cache[key] = mi.load_dict(bsdf)
     return cache[key]
 
 
@@ -480,7 +515,7 @@ def mitsuba_scene(mi, meshes: list[RenderMesh], camera, *, spp: int, ground: boo
     scene.update(studio_rig(mi, lo, hi, ground=ground, lighting=lighting))
     cache: dict = {}
     for i, m in enumerate(meshes):
-        scene[f"mesh_{i:03d}"] = mitsuba_mesh(mi, m, _bsdf(mi, m.material, cache, m.path))
+        scene[f"mesh_{i:03d}"] = mitsuba_mesh(mi, m, _bsdf(mi, m.material, cache, m.path, m.double_sided))
     for i, c in enumerate(curves):
         scene[f"curves_{i:03d}"] = mitsuba_curves(mi, c)
     return scene

@@ -1,8 +1,11 @@
 """usdz packaging: the asset with its textures, variant sets kept (ARKit's flattened form on request).
 
-Hair (``BasisCurves``) is kept in both: the default package keeps the ``hair`` variant set, the
-ARKit package the selected style's curves. ARKit's viewers (Quick Look, RealityKit) draw meshes
-only, so they show the avatar bald; the package warns about it (no cards are baked).
+Hair (``BasisCurves``) is kept by the default package, with the ``hair`` variant set: curves are
+fine in usdz. ARKit's viewers (Quick Look, RealityKit) draw no curves, so the ARKit package bakes
+each ``BasisCurves`` prim of its flattened stage into hair cards (:mod:`fiton_usd.usd.hair_cards`:
+a skinned card mesh with a strand-alpha UsdPreviewSurface, its texture packaged) and reports every
+prim it baked as an ``info`` finding; the package is then checked by ARKit's rules
+(:func:`fiton_usd.usd.arkit.arkit_findings`) as well as the usdz validators.
 """
 
 from __future__ import annotations
@@ -59,6 +62,28 @@ def _selection_layer(stage_path: Path, root: str, selections: Mapping[str, str],
     return target
 
 
+def _flatten_with_cards(source: Path, folder: Path) -> tuple[Path, list[Finding]]:
+    """``source`` flattened into one ``.usdc`` layer in ``folder``, its hair curves baked into cards.
+
+    Returns the layer and one ``info`` finding per ``BasisCurves`` prim baked (none baked: none).
+    """
+    from .hair_cards import bake_hair_cards
+
+    folder.mkdir()
+    flat = Usd.Stage.Open(str(source)).Flatten()
+    stage = Usd.Stage.Open(flat)
+    baked = bake_hair_cards(stage, folder / "textures")
+    target = folder / f"{source.stem}.usdc"
+    flat.Export(str(target))
+    findings = [Finding("HairCardsBaked", "info", b.curves,
+                        f"<{b.curves}>: ARKit's viewers draw no BasisCurves; its {b.strands} strands are baked "
+                        f"into {b.cards} hair cards <{b.mesh}> (texture {b.texture})") for b in baked]
+    if baked:
+        log.info("--arkit: baked %d BasisCurves prims into hair cards: %s", len(baked),
+                 ", ".join(f"<{b.curves}>" for b in baked))
+    return target, findings
+
+
 def package_usdz(stage_path: str | Path, out: str | Path, *, arkit: bool = False,
                  variants: Mapping[str, str] | None = None, force: bool = False) -> list[Finding]:
     """Write ``out`` (.usdz) from ``stage_path``; return the usdz validators' findings.
@@ -66,6 +91,9 @@ def package_usdz(stage_path: str | Path, out: str | Path, *, arkit: bool = False
     The default packager keeps variant sets (outfits, clips). ``arkit`` uses
     ARKit's packager, which flattens the stage: the current selections, or
     ``variants``, are baked in and the variant sets are gone.
+
+    With ``arkit`` every ``BasisCurves`` prim (hair) becomes hair cards, each reported as an
+    ``info`` finding (rule ``HairCardsBaked``), and ARKit's rules check the package too.
 
     ``out`` follows the output policy (:mod:`fiton_usd._atomic`): a package
     fiton wrote is replaced, anything else only with ``force``.
@@ -98,22 +126,20 @@ def package_usdz(stage_path: str | Path, out: str | Path, *, arkit: bool = False
         # packaged under its own name (the packagers make prim paths of it), then moved in atomically
         package = Path(scratch) / "package" / out.name
         package.parent.mkdir()
+        baked: list[Finding] = []
         if arkit:
-            from pxr import UsdGeom
-
-            selected = prepare_stage(stage_path, variants=variants)
-            curves = [p.GetPath() for p in selected.Traverse() if p.IsA(UsdGeom.BasisCurves)]
-            if curves:
-                log.warning("--arkit: the package keeps %d BasisCurves prims (hair, e.g. <%s>), but ARKit's viewers "
-                            "(Quick Look, RealityKit) draw meshes only and show the avatar bald", len(curves),
-                            curves[0])
             source = _selection_layer(stage_path, str(stage.GetDefaultPrim().GetPath()), variants or {},
                                       Path(scratch))
+            source, baked = _flatten_with_cards(source, Path(scratch) / "flat")
             ok = UsdUtils.CreateNewARKitUsdzPackage(Sdf.AssetPath(str(source)), str(package))
         else:
             ok = UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(stage_path)), str(package))
         if not ok:
             raise FitonError(f"USD could not package {str(stage_path)!r} into {str(out)!r}")
-        findings = usdz_findings(package)
+        findings = baked + usdz_findings(package)
+        if arkit:
+            from .arkit import arkit_findings
+
+            findings += arkit_findings(package)
         shutil.copyfile(package, tmp)
     return findings

@@ -50,7 +50,7 @@ _SINGULAR_DET = 1e-12
 
 @dataclass(frozen=True)
 class Finding:
-    """One problem: the rule that found it, ``error`` or ``warning``, where, and what."""
+    """One finding: the rule that made it, ``error``, ``warning`` or ``info`` (what a step did), where, what."""
 
     rule: str
     severity: str
