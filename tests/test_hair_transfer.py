@@ -13,6 +13,8 @@ from fiton_usd.pipeline import AvatarRequest, make_avatar
 
 #: Roots are float32 points on a float64 surface: 1 µm is far below a strand's width.
 ROOT_TOLERANCE_M = 1e-6
+#: A strand cut at the face zone ends on its edge (float32 points): within 0.1 mm of it.
+EDGE_M = 1e-4
 
 
 @pytest.fixture(scope="module")
@@ -81,3 +83,21 @@ def test_carry_checks_the_skin_arrays(kai):
         carry_onto_surface(kai.hair["short02"], vertices, triangles, part.joint_indices[:10], part.joint_weights)
     with pytest.raises(Exception, match="quads"):
         skin_triangles(np.zeros((4, 5), dtype=np.int64))
+
+
+@pytest.mark.parametrize("style_id", ["bob01", "long01", "bob02", "short01"])
+def test_no_head_hair_in_front_of_the_face(open_body, style_id):
+    """Fringes end at the brows: no strand falls over the eyes, nose or mouth (bob01's did)."""
+    from fiton_usd.hair._face import _in_zone, clear_face, face_zone
+    from fiton_usd.hair.catalog import rest_vertices, shell
+
+    body = rest_vertices(open_body)
+    zone = face_zone(shell("eyebrow001", open_body, vertices=body)[0])
+    strands = grow_strands(style_id, open_body, density=0.1)
+    top, cx, half, back = zone
+    inner = (top - EDGE_M, cx, half - EDGE_M, back + EDGE_M)  # cut strands end on the zone's edge
+    assert not _in_zone(strands.points.astype(np.float64), inner).any()
+    # and the cut itself: a strand falling straight down the face ends at the zone's top
+    falling = np.stack([np.full(12, cx), np.linspace(top + 0.05, top - 0.1, 12), np.full(12, back + 0.05)], 1)
+    cut, which = clear_face(falling[None], zone)
+    assert which[0] and abs(cut[0, -1, 1] - top) < 1e-4 and not _in_zone(cut, zone).any()

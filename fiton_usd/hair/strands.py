@@ -47,9 +47,10 @@ import numpy as np
 
 from ..errors import InputError, ShapeError
 from . import constants as C
+from ._face import clear_face, face_zone, hold_outside
 from ._surface import barycentric_points
 from ._types import HairColour, HairStrands, HairStyle
-from .catalog import check_topology, load_binding, load_style, rest_vertices, shell
+from .catalog import DEFAULT_EYEBROWS, check_topology, load_binding, load_style, rest_vertices, shell
 
 log = logging.getLogger(__name__)
 
@@ -280,8 +281,10 @@ def grow_strands(style: HairStyle | str, model, shape=None, *, colour: HairColou
     if style.kind == "hair":
         guides_n = max(8, int(round(C.GUIDE_COUNT * density * max(style.coverage, 0.3))))
         children_n = guides_n * C.CHILDREN_PER_GUIDE
+        brows = shell(load_style(DEFAULT_EYEBROWS, catalog), model, vertices=body, catalog=catalog)[0]
+        zone = face_zone(brows)
         curves, root_ids, root_bary = _head_hair(style, body, normals, shell_points, shell_faces, collider, sample,
-                                                 rng, guides_n, children_n)
+                                                 rng, guides_n, children_n, zone)
         root_width, clearance = C.ROOT_WIDTH_M, C.HAIR_CLEARANCE_M
     else:
         count = C.BROW_STRANDS if style.kind == "eyebrows" else C.LASH_STRANDS
@@ -297,6 +300,8 @@ def grow_strands(style: HairStyle | str, model, shape=None, *, colour: HairColou
     rest = _push_out_exact(rest, body, triangles, normals, clearance)
     rest = rest.reshape(s, n_pts - 1, 3)
     curves[:, 1:] = rest
+    if style.kind == "hair":  # the push-out slides a fringe's tips down the brow ridge: held at the brows
+        curves = hold_outside(curves, zone)
     # pin the B-spline to its root: repeat the root
     curves = np.concatenate([np.repeat(curves[:, :1], ROOT_REPEATS - 1, axis=1), curves], axis=1)
     n_pts = curves.shape[1]
@@ -337,7 +342,7 @@ def _root_weights(weights: np.ndarray, ids: np.ndarray, bary: np.ndarray) -> tup
     return idx.astype(np.int32), w
 
 
-def _head_hair(style, body, normals, shell_points, shell_faces, collider, sample, rng, guides_n, children_n):
+def _head_hair(style, body, normals, shell_points, shell_faces, collider, sample, rng, guides_n, children_n, zone):
     from scipy.spatial import cKDTree
 
     # shell points: vertices plus quad centres (cards are up to 2 cm wide)
@@ -367,7 +372,7 @@ def _head_hair(style, body, normals, shell_points, shell_faces, collider, sample
     amp = _JITTER_M[style.volume] * t ** _JITTER_POWER
     a, b = rng.standard_normal((2, children_n, 1, 3))
     children += amp[None, :, None] * (a * np.cos(np.pi * t)[None, :, None] + b * np.sin(np.pi * t)[None, :, None])
-    curves = np.concatenate([guides, children])
+    curves, _ = clear_face(np.concatenate([guides, children]), zone)
     return curves, np.concatenate([g_ids, c_ids]), np.concatenate([g_bary, c_bary])
 
 
