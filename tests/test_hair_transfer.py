@@ -101,3 +101,43 @@ def test_no_head_hair_in_front_of_the_face(open_body, style_id):
     falling = np.stack([np.full(12, cx), np.linspace(top + 0.05, top - 0.1, 12), np.full(12, back + 0.05)], 1)
     cut, which = clear_face(falling[None], zone)
     assert which[0] and abs(cut[0, -1, 1] - top) < 1e-4 and not _in_zone(cut, zone).any()
+
+
+def test_scalp_cap_under_the_roots(kai):
+    """Head hair gets a cap: the skin under its roots, lifted CAP_LIFT_M, with the skin's own weights."""
+    from fiton_usd.hair.cap import CAP_LIFT_M
+
+    vertices, triangles = _skin(kai)
+    part = kai.parts[0]
+    strands = kai.hair["short02"]
+    cap = strands.cap
+    assert cap is not None and all(kai.hair[s].cap is None for s in ("eyebrow001", "eyelashes01"))
+    d = _signed_distance(cap.points.astype(np.float64), vertices, triangles)
+    np.testing.assert_allclose(d, CAP_LIFT_M, atol=1.5e-4)  # off the skin, along the normals
+    np.testing.assert_array_equal(cap.joint_indices, part.joint_indices[cap.skin_vertices])
+    # every root lies under the cap: its closest cap point is within a lift and a little of it
+    tri, _, dist, _ = closest_points(strands.roots.astype(np.float64), cap.points.astype(np.float64),
+                                     cap.triangles)
+    assert np.quantile(dist, 0.99) < 2 * CAP_LIFT_M
+    # and it is the scalp, not the face: no cap point in front of the brows
+    assert cap.points[:, 1].min() > np.asarray(kai.hair["eyebrow001"].points)[:, 1].min() - 0.08
+
+
+def test_cap_authored_skinned_in_the_hair_variant(kai, tmp_path):
+    """Plain UsdSkel skins the cap with the strands; the bald variant has neither."""
+    from pxr import Usd, UsdGeom, UsdShade, UsdSkel
+
+    from fiton_usd.usd import write_avatar
+    from fiton_usd.usd.skel import skinned_points
+
+    root = write_avatar(kai, tmp_path / "Kai")
+    stage = Usd.Stage.Open(str(root))
+    cap = stage.GetPrimAtPath("/Kai/Character/Hair/short02/Cap")
+    assert cap.IsA(UsdGeom.Mesh) and UsdSkel.BindingAPI(cap).GetJointIndicesPrimvar().HasAuthoredValue()
+    assert UsdShade.MaterialBindingAPI(cap).ComputeBoundMaterial()[0].GetPrim().IsValid()
+    turned = skinned_points(stage, stage.GetEndTimeCode())
+    assert str(cap.GetPath()) in turned
+    stage.GetSessionLayer()  # the bald variant, as a user switches it
+    with Usd.EditContext(stage, stage.GetSessionLayer()):
+        stage.GetPrimAtPath("/Kai").GetVariantSet("hair").SetVariantSelection("none")
+    assert not stage.GetPrimAtPath("/Kai/Character/Hair/short02").IsValid()

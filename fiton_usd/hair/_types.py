@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["HairStyle", "HairColour", "HairStrands", "LENGTH_CLASSES", "VOLUME_CLASSES"]
+__all__ = ["HairStyle", "HairColour", "HairStrands", "HairCap", "LENGTH_CLASSES", "VOLUME_CLASSES"]
 
 #: How far a style reaches, shortest first: cropped (scalp), short (above the ears), ears, chin, shoulders, long.
 LENGTH_CLASSES = ("cropped", "short", "ears", "chin", "shoulders", "long")
@@ -58,6 +58,23 @@ class HairColour:
 
 
 @dataclass
+class HairCap:
+    """A scalp cap (:mod:`fiton_usd.hair.cap`): the skin under the roots, lifted; in the skin's rest pose.
+
+    Attributes:
+        points: ``(M, 3) float32`` metres; triangles: ``(F, 3) int32``.
+        joint_indices, joint_weights: ``(M, K)`` the skin's weights at those vertices.
+        skin_vertices: ``(M,) int64`` which skin vertex each cap point lifts.
+    """
+
+    points: np.ndarray
+    triangles: np.ndarray
+    joint_indices: np.ndarray
+    joint_weights: np.ndarray
+    skin_vertices: np.ndarray
+
+
+@dataclass
 class HairStrands:
     """A style's strands grown on one body, in its rest pose, skinned to its skeleton.
 
@@ -72,6 +89,7 @@ class HairStrands:
         joint_weights: ``(N, K) float32`` skin weights per point (rows sum to 1).
         basis: ``linear`` or ``bspline`` (how the control points are read: USD basis and Mitsuba's curve type).
         colour: the :class:`HairColour`.
+        cap: the :class:`HairCap` under the roots (head hair on an avatar), or None.
     """
 
     style: HairStyle
@@ -84,6 +102,7 @@ class HairStrands:
     joint_weights: np.ndarray
     basis: str = "bspline"
     colour: HairColour = field(default_factory=HairColour)
+    cap: HairCap | None = None
 
     @property
     def num_strands(self) -> int:

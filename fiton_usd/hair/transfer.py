@@ -125,13 +125,17 @@ def grow_for_avatar(style, model, shape, avatar, **grow) -> HairStrands:
 
     An avatar with its body's head gets the strands as grown; one with a stitched head
     (``avatar.head`` set) gets them carried onto its skin, ``avatar.parts[0]``
-    (:func:`carry_onto_surface`).
+    (:func:`carry_onto_surface`). Head hair gets a scalp cap on that skin
+    (:func:`~fiton_usd.hair.cap.scalp_cap`).
     """
+    from .cap import scalp_cap
     from .strands import grow_strands
 
     strands = grow_strands(style, model, shape, **grow)
-    if getattr(avatar, "head", None) is None:
-        return strands
     skin = avatar.parts[0]
-    return carry_onto_surface(strands, skin.points, skin_triangles(skin.faces), skin.joint_indices,
-                              skin.joint_weights)
+    triangles = skin_triangles(skin.faces)
+    if getattr(avatar, "head", None) is not None:
+        strands = carry_onto_surface(strands, skin.points, triangles, skin.joint_indices, skin.joint_weights)
+    if strands.style.kind == "hair":
+        strands.cap = scalp_cap(strands.roots, skin.points, triangles, skin.joint_indices, skin.joint_weights)
+    return strands

@@ -37,12 +37,13 @@ import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
 
 from ..errors import InputError
-from ..hair._types import HairColour, HairStrands, HairStyle
+from ..hair._types import HairCap, HairColour, HairStrands, HairStyle
 from ..imageio import srgb_to_linear
 from ._schemas import HAIR_API
 from .avatar import compact_indexed
@@ -63,6 +64,8 @@ NO_HAIR = "none"
 GUIDE_PRIMVAR = "fiton:guide"
 #: UsdPreviewSurface roughness of hair for viewers (a glossy fibre; the renderer uses the hair BSDF).
 _VIEWER_ROUGHNESS = 0.35
+#: The scalp cap is matt: dense roots scatter, they do not shine.
+_CAP_ROUGHNESS = 0.8
 _BASES = ("bspline", "linear")
 
 
@@ -136,9 +139,10 @@ def _author_material(stage: Usd.Stage, style_path: Sdf.Path, colour: HairColour)
     return mat
 
 
-def _author_skinning(curves: UsdGeom.BasisCurves, strands: HairStrands, joint_names: Sequence[str],
+def _author_skinning(curves: UsdGeom.Gprim, strands: HairStrands, joint_names: Sequence[str],
                      skeleton_joints: Sequence[str]) -> dict:
-    """skel:joints (the joints used, skeleton order), joint influences and geomBindTransform on ``curves``."""
+    """skel:joints (the joints used, skeleton order), joint influences and geomBindTransform on ``curves``
+    (the strands, or their cap: ``strands`` need only ``style``, ``joint_indices`` and ``joint_weights``)."""
     sid = strands.style.id
     by_name = {p.rsplit("/", 1)[-1]: p for p in skeleton_joints}
     indices = np.asarray(strands.joint_indices, dtype=np.int64)
@@ -209,9 +213,39 @@ def author_style(stage: Usd.Stage, path: str | Sdf.Path, strands: HairStrands, *
     UsdShade.MaterialBindingAPI.Apply(curves.GetPrim()).Bind(material)
     figures = {"strands": strands.num_strands, "guides": int(np.count_nonzero(strands.guides)),
                "points": int(len(points)), "basis": strands.basis}
-    if joint_names is not None and skeleton_joints is not None:
+    skinned = joint_names is not None and skeleton_joints is not None
+    if skinned:
         figures.update(_author_skinning(curves, strands, joint_names, skeleton_joints))
+    if strands.cap is not None:
+        cap = _author_cap(stage, path, strands.cap, colour)
+        figures["cap_triangles"] = int(len(strands.cap.triangles))
+        if skinned:
+            _author_skinning(cap, SimpleNamespace(style=style, joint_indices=strands.cap.joint_indices,
+                                                  joint_weights=strands.cap.joint_weights),
+                             joint_names, skeleton_joints)
     return figures
+
+
+def _author_cap(stage: Usd.Stage, style_path: Sdf.Path, cap: HairCap, colour: HairColour) -> UsdGeom.Mesh:
+    """The style's scalp cap (:mod:`fiton_usd.hair.cap`): a triangle mesh ``Cap`` in the hair's albedo."""
+    mesh = UsdGeom.Mesh.Define(stage, style_path.AppendChild("Cap"))
+    points = np.asarray(cap.points, dtype=np.float32)
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(cap.triangles), 3, dtype=np.int32)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.asarray(cap.triangles, dtype=np.int32).ravel()))
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    mesh.CreateExtentAttr(_extent(points, np.zeros(1)))
+    albedo = srgb_to_linear(np.asarray(colour.display_srgb, dtype=np.float64))
+    mesh.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, albedo))]))
+    looks = style_path.AppendChild("Looks")
+    mat = UsdShade.Material.Define(stage, looks.AppendChild("Cap"))
+    surface = UsdShade.Shader.Define(stage, mat.GetPath().AppendChild("PreviewSurface"))
+    surface.CreateIdAttr("UsdPreviewSurface")
+    surface.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*map(float, albedo)))
+    surface.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(_CAP_ROUGHNESS)
+    mat.CreateSurfaceOutput().ConnectToSource(surface.ConnectableAPI(), "surface")
+    UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(mat)
+    return mesh
 
 
 def write_hair_layer(path: str | Path, avatar_name: str, styles: Mapping[str, HairStrands], *,
