@@ -9,6 +9,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 
 import eval_photo  # noqa: E402
+import hair_figures  # noqa: E402
 import synth_people  # noqa: E402
 
 from fiton_usd import models  # noqa: E402
@@ -104,3 +105,29 @@ def test_pve_t_of_the_truth_is_zero_and_sc_forgives_only_the_scale(body):
     assert eval_photo.pve_t(body, shape, shape) == (0.0, 0.0)
     pve, sc = eval_photo.pve_t(body, shape * 0.0, shape)
     assert sc < pve
+
+
+def test_hair_draws_cover_every_style_both_sexes_and_some_bald():
+    from fiton_usd.hair.catalog import list_styles
+
+    draws = [synth_people.draw_hair(i, 11, female=i % 2 == 0, years=30 + i) for i in range(40)]
+    assert {d["style"] for d in draws} - {None} == set(list_styles(kind="hair"))
+    assert any(d["style"] is None for d in draws) and len({d["colour_name"] for d in draws}) >= 6
+    for d in draws:  # the display colour is the truth melanin's albedo
+        assert 0 <= min(d["display_srgb"]) <= max(d["display_srgb"]) <= 1
+
+
+def test_hair_figures_compare_classes_and_melanin_colours():
+
+    truth = {"hair": {"style": "bob01", "eumelanin": 1.3, "pheomelanin": 0.3}}
+    same = {"hair": {"style": "bob02", "colour": {"eumelanin": 1.3, "pheomelanin": 0.3}}}
+    assert hair_figures.style_figures(same, truth)["hair_class_correct"] == 1.0  # bob01 and bob02: chin, full
+    assert hair_figures.colour_delta_e(same, truth) == pytest.approx(0.0, abs=1e-6)
+    blond = {"hair": {"style": "short03", "colour": {"eumelanin": 0.2, "pheomelanin": 0.2}}}
+    assert hair_figures.style_figures(blond, truth)["hair_class_correct"] == 0.0
+    assert hair_figures.colour_delta_e(blond, truth) > 20
+    bald = {"hair": {"style": None}}
+    assert hair_figures.style_figures(bald, {"hair": {"style": None}})["hair_class_correct"] == 1.0
+    # polygons to triangles: a quad and a pentagon fan out from their first corner
+    tris = hair_figures.fan_triangles(np.array([4, 5]), np.arange(9))
+    assert sorted(map(tuple, tris)) == [(0, 1, 2), (0, 2, 3), (4, 5, 6), (4, 6, 7), (4, 7, 8)]

@@ -10,7 +10,9 @@ cameras, lights and exposure), three builds per case:
 
 - (a) the default (sex estimated, head ``open-head``): sex accuracy, lean error
   (the pelvis→neck line against the vertical, fit against truth, degrees),
-  PVE-T-SC, skin albedo ΔE2000, visible-face texture coverage, jawOpen error;
+  PVE-T-SC, skin albedo ΔE2000, visible-face texture coverage, jawOpen error, and
+  the hair's figures (``tools/hair_figures.py``): style class right, hair colour
+  ΔE2000, head-region silhouette IoU with the hair and bald;
 - (b) ``sex`` given (head none): sex accuracy with ``--sex``, PVE-T-SC;
 - (c) ``height_m`` and ``weight_kg`` given (head none): PVE-T, height error,
   volume error (%).
@@ -66,6 +68,11 @@ TARGETS = {
     "skin_de2000": ("skin albedo ΔE2000 median", 5.0, "max", "median"),
     "jaw_open_err": ("jawOpen abs error median", 0.15, "max", "median"),
     "face_coverage": ("visible-face texture coverage median", 0.95, "min", "median"),
+    "hair_class_correct": ("hair style class right (share)", 0.80, "min", "mean"),
+    "hair_de2000": ("hair colour ΔE2000 median", 8.0, "max", "median"),
+    "head_iou": ("head-region silhouette IoU with hair, median", 0.90, "min", "median"),
+    "head_iou_bald": ("head-region silhouette IoU bald (the figure before hair), median", None, "min", "median"),
+    "hair_s": ("hair's seconds in the default build, median", 5.0, "max", "median"),
 }
 NAKED_TARGETS = {
     "pve_t_sc_mm": ("PVE-T-SC median (mm)", 12.0, "max", "median"),
@@ -162,6 +169,7 @@ def score_dressed(model, truth: dict, folder: Path) -> tuple[dict, np.ndarray]:
     row["jaw_fit"] = NA if jaw is None else float(jaw)
     row["jaw_open_err"] = NA if jaw is None else abs(float(jaw) - truth["expression"]["jawOpen"])
     overlay = res.overlay
+    row |= hair_row(model, truth, folder, res)
     # (b) the sex given
     res_b, sec_b = _build(photo, truth["name"], head=None, sex=truth["sex"])
     row["sex_correct_given"] = sex_correct(res_b.report, truth["sex"])
@@ -175,6 +183,25 @@ def score_dressed(model, truth: dict, folder: Path) -> tuple[dict, np.ndarray]:
     row["build_s"] = sec_a + sec_b + sec_c
     row["build_a_s"] = sec_a
     return row, overlay
+
+
+def hair_row(model, truth: dict, folder: Path, res) -> dict:
+    """The hair's figures of the default build ``res`` (see tools/hair_figures.py)."""
+    import hair_figures
+
+    from fiton_usd.imageio import read_image
+    from fiton_usd.pipeline import write_build
+
+    row = hair_figures.style_figures(res.report, truth)
+    row["hair_colour"] = truth["hair"]["colour_name"]
+    row["hair_de2000"] = hair_figures.colour_delta_e(res.report, truth)
+    row["hair_s"] = _get(res.report, "timings", "hair_s") or NA
+    mask = np.asarray(read_image(folder / truth["mask"]))[..., 0] > hair_figures.COVERED
+    with tempfile.TemporaryDirectory() as scratch:
+        stage = write_build(res, Path(scratch) / truth["name"])
+        row["head_iou"], row["head_iou_bald"] = hair_figures.head_region_iou(
+            stage, res.report["camera"], mask, hair_figures.shoulder_row(model, truth))
+    return row
 
 
 def score_naked(model, truth: dict, folder: Path) -> tuple[dict, np.ndarray]:
@@ -228,14 +255,15 @@ def table(rows: list[dict], columns: list[str]) -> list[str]:
 
 DRESSED_COLUMNS = ["case", "sex", "sex_fit", "age", "bmi", "skin", "outfit", "cam_h", "pitch", "pitch_fit",
                    "lean_err_deg", "pve_t_sc_mm", "pve_t_sc_sex_mm", "pve_t_hw_mm", "height_err_hw_mm",
-                   "volume_err_hw_pct", "skin_de2000", "jaw_true", "jaw_fit", "face_coverage", "build_s"]
+                   "volume_err_hw_pct", "skin_de2000", "jaw_true", "jaw_fit", "face_coverage", "hair_style_true",
+                   "hair_style_fit", "hair_colour", "hair_de2000", "head_iou", "head_iou_bald", "hair_s", "build_s"]
 NAKED_COLUMNS = ["case", "pve_t_sc_mm", "pve_t_mm", "height_err_mm", "lean_err_deg", "build_s"]
 
 
-def figures_table(summary: list[tuple]) -> list[str]:
+def figures_table(summary: list[tuple], targets: dict) -> list[str]:
     out = ["| figure | value | target | met |", "| --- | --- | --- | --- |"]
-    for _key, what, value, target, met in summary:
-        sense = "≥" if what.startswith(("sex", "visible")) else "≤"
+    for key, what, value, target, met in summary:
+        sense = "≥" if targets[key][2] == "min" else "≤"
         out.append(f"| {what} | {_fmt(value)} | {'' if target is None else f'{sense} {target:g}'} | {met} |")
     return out
 
@@ -321,7 +349,7 @@ def main(argv: list[str] | None = None) -> int:
 
     lines = ["# Photo → avatar evaluation", "",
              f"Seed {args.seed}; cases rendered by tools/synth_people.py (generator version "
-             f"{synth_people.GENERATOR_VERSION}), each built with fiton_usd.pipeline.build.", ""]
+             f"{synth_people.GENERATOR_VERSIONS}), each built with fiton_usd.pipeline.build.", ""]
     missed: list[str] = []
     args.out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
@@ -330,7 +358,7 @@ def main(argv: list[str] | None = None) -> int:
         rows = [d[0] for d in done]
         summary, miss = summarise(rows, TARGETS)
         missed += [f"dressed {k}" for k in miss]
-        lines += [f"## Dressed set ({len(rows)} cases)", "", *figures_table(summary), "",
+        lines += [f"## Dressed set ({len(rows)} cases)", "", *figures_table(summary, TARGETS), "",
                   f"Time per case: {np.median([r['build_s'] for r in rows]):.1f} s median for the three builds "
                   f"({np.median([r['build_a_s'] for r in rows]):.1f} s the default build with the head).", "",
                   "### Per case", "", *table(rows, DRESSED_COLUMNS), ""]
@@ -342,7 +370,7 @@ def main(argv: list[str] | None = None) -> int:
         rows = [d[0] for d in done]
         summary, miss = summarise(rows, NAKED_TARGETS)
         missed += [f"naked {k}" for k in miss]
-        lines += [f"## Naked set ({len(rows)} cases)", "", *figures_table(summary), "",
+        lines += [f"## Naked set ({len(rows)} cases)", "", *figures_table(summary, NAKED_TARGETS), "",
                   "### Per case", "", *table(rows, NAKED_COLUMNS), ""]
         write_image(args.out / "overlays_naked.png", _sheet([d[1] for d in done], columns=10))
     lines += [f"Total {time.perf_counter() - started:.0f} s."]

@@ -12,17 +12,20 @@ Two sets:
   clip), a camera held 0.8–1.8 m over the floor and pitched within ±15°, phone
   and camera focal lengths (in EXIF as a phone writes it), varied area lights,
   sun, walls and floors, and a camera-like auto-exposure with a random bias of
-  ±0.7 EV. The photo is a JPEG.
+  ±0.7 EV, and hair (:func:`draw_hair`: every catalogue style over each sex's
+  cases, some men bald, colours from black to blond, red and grey, as the
+  ``hair`` BSDF's melanin) with the catalogue's brows and lashes. The photo is a
+  JPEG; ``mask.png`` is the renderer's alpha (the person's true coverage).
 - **naked** (:func:`naked_case`): the set the evaluation always had — random
   shape coefficients, untextured skin tones, the studio rig and the orbit camera.
 
 Every case is a folder under the cache, keyed by set, seed, index and
-:data:`GENERATOR_VERSION` (bump it when a change alters the photos); a folder
+:data:`GENERATOR_VERSIONS` (bump a set's when a change alters its photos); a folder
 with its ``truth.json`` is complete and reused. ``truth.json`` records what the
 scores compare against: phenotype, sex, age, height, weight, volume, BMI, shape
 coefficients, pose, lean, skin tone, head identity, expression, outfit, camera
 (OpenCV intrinsics and extrinsics, pitch, height over the floor, 35 mm focal
-length) and lights.
+length), lights and hair (style, classes, melanin, display colour).
 
 Usage (to look at cases): python tools/synth_people.py [--cases N] [--seed S] [--out DIR]
 """
@@ -48,8 +51,11 @@ from fiton_usd.errors import InputError  # noqa: E402
 from fiton_usd.fit.person import BODY_DENSITY_KG_M3, mesh_volume, upright_lean_deg  # noqa: E402
 from fiton_usd.models.phenotype import PHENOTYPE_NAMES, age_from_years  # noqa: E402
 
-#: Bump when a change alters the rendered cases: the cache keys on it.
-GENERATOR_VERSION = 1
+#: Bump when a change alters the rendered cases of a set: the cache keys on it. Dressed version 2:
+#: the people carry hair (:func:`draw_hair`) and a true mask; everything else is version 1's draw.
+GENERATOR_VERSIONS = {"dressed": 2, "naked": 1}
+#: The dressed draw's stream: version 1's, so a case's body, outfit, camera and light stay as they were.
+DRESSED_STREAM = 1
 #: Default cache of rendered cases (not committed).
 CACHE = ROOT / "renders" / "eval" / "cache"
 
@@ -292,7 +298,11 @@ def camera_record(camera, floor_y: float, focal_35mm: float | None) -> dict:
 
 
 def _fabric_override(look: Path, rng: np.random.Generator) -> dict:
-    """Recolour each garment's fabric in the look's own layer (this case's scratch copy); returns id → sRGB."""
+    """Recolour each garment's fabric in the look's own layer (this case's scratch copy); returns id → sRGB.
+
+    Skin, head and hair materials keep their colours (and draw nothing from ``rng``, so the draws
+    after it are version 1's).
+    """
     from pxr import Gf, Usd, UsdShade
 
     stage = Usd.Stage.Open(str(look))
@@ -302,8 +312,8 @@ def _fabric_override(look: Path, rng: np.random.Generator) -> dict:
             continue
         shader = UsdShade.Shader(prim)
         colour = shader.GetInput("diffuseColor")
-        if not colour or "Skin" in str(prim.GetPath()) or "Head" in str(prim.GetPath()) or \
-                shader.GetInput("diffuseColor").HasConnectedSource():
+        path = str(prim.GetPath())
+        if not colour or "Skin" in path or "Head" in path or "/Hair/" in path or colour.HasConnectedSource():
             continue
         srgb = np.asarray(FABRICS[rng.integers(len(FABRICS))]) * rng.uniform(0.9, 1.05)
         lin = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
@@ -313,19 +323,73 @@ def _fabric_override(look: Path, rng: np.random.Generator) -> dict:
     return colours
 
 
-def hair_for_case(case_rng: np.random.Generator, truth: dict):
-    """The hairstyle a dressed case wears: None until the hair issue lands.
+#: Hair colours of the dressed set, black to blond and red: Mitsuba's ``hair`` BSDF melanin
+#: (eumelanin, pheomelanin), Chiang et al. 2016's pigments; grey is drawn for some people over 50.
+HAIR_MELANIN = {"black": (8.0, 0.5), "dark brown": (2.5, 0.4), "brown": (1.3, 0.35), "light brown": (0.6, 0.3),
+                "auburn": (0.6, 1.2), "red": (0.25, 1.5), "blond": (0.25, 0.2), "light blond": (0.1, 0.1)}
+GREY_MELANIN = (0.05, 0.03)
+#: Strand density of the photographed people's hair: a person's hair is dense (~100,000 strands); an
+#: avatar's is thinned to its render budget (hair.constants.AVATAR_DENSITY, 0.5) over a scalp cap.
+SYNTH_DENSITY = 2.0
+#: Hairstyles, cycled over each sex's cases so that 20 cases of a sex see every style (None: bald).
+HAIR_STYLES = {"female": ("bob01", "long01", "ponytail01", "bob02", "braid01", "short02", "afro01", "long01",
+                          "bob01", "short01"),
+               "male": ("short01", "short03", "short02", "short04", None, "afro01", "short02", "ponytail01",
+                        "short01", "long01")}
 
-    Hook: when ``fiton_usd.hair`` has a catalogue, draw a style (and colour) here with
-    ``case_rng``, record it in ``truth["hair"]``, add it to the look, and bump
-    :data:`GENERATOR_VERSION` so the cache renders the cases again.
+
+def draw_hair(index: int, seed: int, *, female: bool, years: float) -> dict:
+    """Case ``index``'s hair: the style (cycled per sex, :data:`HAIR_STYLES`) and a colour.
+
+    Drawn from a stream of its own, so the rest of a case is what generator version 1 drew.
+    Returns the truth record: ``style`` (None: bald), its classes, the colour's name, melanin and
+    display sRGB (the fibre's multiple-scattering albedo, as :func:`fiton_usd.hair.photo.melanin_colour`).
     """
-    return None
+    from fiton_usd.hair.catalog import load_style
+    from fiton_usd.hair.photo import melanin_colour
+    from fiton_usd.imageio import linear_to_srgb
+
+    rng = np.random.default_rng([seed, index, 13])
+    sex = "female" if female else "male"
+    style_id = HAIR_STYLES[sex][(index // 2) % len(HAIR_STYLES[sex])]
+    name = str(rng.choice(list(HAIR_MELANIN)))
+    eu, ph = HAIR_MELANIN[name]
+    if years > 50 and rng.random() < 0.4:
+        name, (eu, ph) = "grey", GREY_MELANIN
+    eu, ph = eu * float(rng.uniform(0.85, 1.15)), ph * float(rng.uniform(0.85, 1.15))
+    display = tuple(float(v) for v in linear_to_srgb(melanin_colour(eu, ph)))
+    record = {"style": style_id, "colour_name": name, "eumelanin": eu, "pheomelanin": ph, "display_srgb": display}
+    if style_id is not None:
+        style = load_style(style_id)
+        record |= {"length": style.length, "volume": style.volume, "tied": style.tied}
+    return record
+
+
+def grow_case_hair(hair: dict, model, shape: np.ndarray, avatar, *, seed: int) -> dict:
+    """The avatar's ``hair`` (style id → strands) for a :func:`draw_hair` record: the style at the avatar
+    density, the catalogue's brows (the hair's melanin, 1.2x darker) and lashes (dark)."""
+    from fiton_usd.hair import HairColour
+    from fiton_usd.hair.catalog import list_styles
+    from fiton_usd.hair.photo import LONGITUDINAL_ROUGHNESS, melanin_colour
+    from fiton_usd.hair.transfer import grow_for_avatar
+    from fiton_usd.imageio import linear_to_srgb
+
+    def colour(eu, ph):
+        srgb = tuple(float(v) for v in linear_to_srgb(melanin_colour(eu, ph)))
+        return HairColour(display_srgb=srgb, eumelanin=eu, pheomelanin=ph, roughness=LONGITUDINAL_ROUGHNESS)
+
+    eu, ph = hair["eumelanin"], hair["pheomelanin"]
+    grown = {list_styles(kind="eyebrows")[0]: colour(min(8.0, max(1.2 * eu, 0.3)), ph),
+             list_styles(kind="eyelashes")[0]: colour(max(eu, 3.0), ph)}
+    if hair["style"] is not None:
+        grown = {hair["style"]: colour(eu, ph)} | grown
+    return {sid: grow_for_avatar(sid, model, shape, avatar, colour=c, seed=seed,
+                                 density=SYNTH_DENSITY if sid == hair["style"] else 1.0) for sid, c in grown.items()}
 
 
 # ------------------------------------------------------------------------------------------ cases
 def case_folder(cache: Path, kind: str, seed: int, index: int) -> Path:
-    return Path(cache) / f"{kind}_v{GENERATOR_VERSION}_s{seed}_{index:03d}"
+    return Path(cache) / f"{kind}_v{GENERATOR_VERSIONS[kind]}_s{seed}_{index:03d}"
 
 
 def read_case(folder: Path) -> dict | None:
@@ -334,7 +398,9 @@ def read_case(folder: Path) -> dict | None:
     if not truth.exists():
         return None
     record = json.loads(truth.read_text())
-    return record if record.get("generator_version") == GENERATOR_VERSION else None
+    kind = record.get("kind")
+    return record if kind in GENERATOR_VERSIONS and record.get("generator_version") == GENERATOR_VERSIONS[kind] \
+        else None
 
 
 def _case_to_render(cache: Path, kind: str, seed: int, index: int) -> tuple[Path, dict | None]:
@@ -370,7 +436,7 @@ def dressed_case(index: int, *, seed: int, cache: Path = CACHE, models_=None, sp
         return done
     t0 = time.perf_counter()
     body, head = models_ or (models.load("open-body"), models.load("open-head"))
-    rng = np.random.default_rng([seed, index, GENERATOR_VERSION])
+    rng = np.random.default_rng([seed, index, DRESSED_STREAM])
     female = index % 2 == 0  # both sexes, balanced
     # BMI and age stratified over the cases' order, so 40 cases cover both ranges evenly
     strata = np.random.default_rng([seed, 7]).permutation(64)
@@ -396,12 +462,15 @@ def dressed_case(index: int, *, seed: int, cache: Path = CACHE, models_=None, sp
     lean = upright_lean_deg(body, shape, pose[: body.num_joints])
     avatar.clips["photo"] = Clip("photo", np.array([1.0]), pose[None], np.zeros((1, 3)))
     avatar.default_clip = "photo"
-    truth = {"kind": "dressed", "index": index, "seed": seed, "generator_version": GENERATOR_VERSION, "name": name,
+    truth = {"kind": "dressed", "index": index, "seed": seed, "generator_version": GENERATOR_VERSIONS["dressed"],
+             "name": name,
              "sex": "female" if female else "male", "phenotype": phenotype, "age_years": years,
              **figures, "shape": shape, "pose": pose[: body.num_joints], "lean_deg": lean,
              "skin_type": skin_type, "skin_srgb": tone, "identity": identity, "expression": expression,
              "mood": str(mood)}
-    hair = hair_for_case(rng, truth)
+    truth["hair"] = draw_hair(index, seed, female=female, years=years)
+    avatar.hair = grow_case_hair(truth["hair"], body, shape, avatar, seed=index)
+    avatar.hair_selection = truth["hair"]["style"] or "none"
     root = write_avatar(avatar, folder / "avatar")
     # the outfit, fitted as `fiton dress` fits it: inner layers first, bottoms before tops within a layer
     weights = np.array([o[1] if female else o[2] for o in OUTFITS], dtype=np.float64)
@@ -415,8 +484,6 @@ def dressed_case(index: int, *, seed: int, cache: Path = CACHE, models_=None, sp
     look = write_look(root, fitted, folder / "look" / f"{name}.usda", name=f"{name}Look",
                       assets={g: p for g, (_, p) in loaded.items()})
     fabrics = _fabric_override(look, rng)
-    if hair is not None:
-        truth["hair"] = hair
     # the camera a person holds, the lights, the exposure
     width, height = PHOTO_SIZES[rng.integers(len(PHOTO_SIZES))]
     focal_35 = float(rng.choice(FOCALS_35MM))
@@ -445,12 +512,13 @@ def dressed_case(index: int, *, seed: int, cache: Path = CACHE, models_=None, sp
                 raise
     if result is None:
         raise RuntimeError(f"case {index}: no pitch fits the figure in the frame")
-    from fiton_usd.imageio import read_image
+    from fiton_usd.imageio import read_image, write_image
 
     exif = rng.random() < EXIF_SHARE
     photo = folder / f"{name}.jpg"
     write_photo(photo, np.asarray(read_image(result.frames[0]))[..., :3], focal_35mm=focal_35 if exif else None)
-    truth |= {"photo": str(photo.relative_to(folder)), "outfit": list(outfit), "fabrics": fabrics,
+    write_image(folder / "mask.png", result.alpha[0])  # the person's true coverage (strands' too)
+    truth |= {"photo": str(photo.relative_to(folder)), "mask": "mask.png", "outfit": list(outfit), "fabrics": fabrics,
               "camera": camera_record(result.camera, 0.0, focal_35) | {"exif_focal": bool(exif)},
               "lighting": light_summary, "exposure_ev": ev, "frame_margin": margin, "spp": spp,
               "render_s": time.perf_counter() - t0}
@@ -499,7 +567,8 @@ def naked_case(index: int, *, seed: int, cache: Path = CACHE, body=None) -> dict
     photo = folder / f"{name}.jpg"
     write_photo(photo, np.asarray(read_image(result.frames[0]))[..., :3], focal_35mm=focal_35, quality=95)
     floor = float(body.forward(shape=beta, pose=pose, dtype=np.float64).vertices[:, 1].min())
-    truth = {"kind": "naked", "index": index, "seed": seed, "generator_version": GENERATOR_VERSION, "name": name,
+    truth = {"kind": "naked", "index": index, "seed": seed, "generator_version": GENERATOR_VERSIONS["naked"],
+             "name": name,
              **body_figures(body, beta), "shape": beta, "pose": pose,
              "lean_deg": upright_lean_deg(body, beta, pose), "skin_srgb": tone, "photo": photo.name,
              "camera": camera_record(result.camera, floor, focal_35) | {"exif_focal": True},
@@ -523,6 +592,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{truth['height_m']:.2f} m, {truth['weight_kg']:.0f} kg, skin {truth['skin_type']}, {truth['mood']}, "
               f"{'+'.join(truth['outfit'])}, camera {truth['camera']['height_m']:.2f} m pitch "
               f"{truth['camera']['pitch_deg']:+.1f}°, f {truth['camera']['focal_35mm']:.0f} mm, "
+              f"hair {truth['hair']['style'] or 'bald'} {truth['hair']['colour_name']}, "
               f"{truth.get('render_s', 0):.1f} s", flush=True)
     return 0
 
