@@ -32,30 +32,47 @@ def _in_zone(points: np.ndarray, zone) -> np.ndarray:
     return (points[..., 1] < top) & (np.abs(points[..., 0] - cx) < half) & (points[..., 2] > back)
 
 
+def _resample_many(paths: np.ndarray, n: int) -> np.ndarray:
+    """``(S, n, 3)``: each polyline of ``paths (S, m, 3)`` resampled to ``n`` points evenly spaced by arc length."""
+    seg = np.linalg.norm(np.diff(paths, axis=1), axis=2)
+    s = np.concatenate([np.zeros((len(paths), 1)), np.cumsum(seg, axis=1)], axis=1)  # (S, m)
+    t = np.linspace(0.0, 1.0, n)[None] * s[:, -1:]  # (S, n)
+    k = np.clip((s[:, None, :] <= t[:, :, None]).sum(axis=2) - 1, 0, paths.shape[1] - 2)  # segment of each
+    s0, s1 = np.take_along_axis(s, k, 1), np.take_along_axis(s, k + 1, 1)
+    u = np.where(s1 > s0, (t - s0) / np.maximum(s1 - s0, 1e-12), 0.0)[..., None]
+    a = np.take_along_axis(paths, k[..., None], 1)
+    b = np.take_along_axis(paths, (k + 1)[..., None], 1)
+    return a + u * (b - a)
+
+
 def clear_face(curves: np.ndarray, zone) -> tuple[np.ndarray, np.ndarray]:
     """Strands ``curves (S, n, 3)`` (root first) ended where they first enter the zone, resampled to ``n`` points.
 
     Returns:
         The curves and ``(S,) bool``: the strands that were cut.
     """
-    from .strands import _resample
-
     curves = np.array(curves, dtype=np.float64)
     inside = _in_zone(curves, zone)
     inside[:, 0] = False  # a root is on the scalp, never in front of the face
     cut = inside.any(axis=1)
-    for s in np.flatnonzero(cut):
-        first = int(np.argmax(inside[s]))
-        a, b = curves[s, first - 1], curves[s, first]
-        # the crossing: bisect the segment for the zone's edge
-        lo, hi = 0.0, 1.0
-        for _ in range(20):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (lo, mid) if _in_zone(a + mid * (b - a), zone) else (mid, hi)
-        path = np.concatenate([curves[s, :first], (a + lo * (b - a))[None]])
-        normal = path[-1] - path[0]
-        normal = normal / max(np.linalg.norm(normal), 1e-9)
-        curves[s] = _resample(path, curves.shape[1], 0.004, normal)
+    if not cut.any():
+        return curves, cut
+    ids = np.flatnonzero(cut)
+    first = np.argmax(inside[ids], axis=1)
+    a, b = curves[ids, first - 1], curves[ids, first]
+    # the crossing: bisect each entering segment for the zone's edge
+    lo, hi = np.zeros(len(ids)), np.ones(len(ids))
+    for _ in range(20):
+        mid = 0.5 * (lo + hi)
+        entered = _in_zone(a + mid[:, None] * (b - a), zone)
+        lo, hi = np.where(entered, lo, mid), np.where(entered, mid, hi)
+    crossing = a + lo[:, None] * (b - a)
+    # the kept part, padded with the crossing (zero-length segments do not change the arc length)
+    n = curves.shape[1]
+    keep = np.arange(n)[None] < first[:, None]
+    paths = np.where(keep[..., None], curves[ids], crossing[:, None])
+    paths = np.concatenate([paths, crossing[:, None]], axis=1)
+    curves[ids] = _resample_many(paths, n)
     return curves, cut
 
 

@@ -123,6 +123,11 @@ def _collider(body: np.ndarray, triangles: np.ndarray, box_low: np.ndarray, box_
     return BodyCollider(body, triangles, candidates=6)
 
 
+#: How far one push-out pass may move a point beyond its box (it moves to the clearance from the skin,
+#: which the box's reach already allows; a margin for points pushed out of a crease).
+_PASS_GROWTH_M = 5e-3
+
+
 def _push_out_exact(points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray, normals: np.ndarray,
                     clearance: float) -> np.ndarray:
     """Points nearer the body than ``clearance`` (or inside) moved out to it along the body's normal.
@@ -134,6 +139,17 @@ def _push_out_exact(points: np.ndarray, vertices: np.ndarray, triangles: np.ndar
 
     out = np.array(points, dtype=np.float64)
     todo = np.arange(len(out))
+    if len(out) == 0:
+        return out
+    # only triangles whose boxes reach the points' box (grown by the reach) can be within reach: a search
+    # tree over them, not over the whole body, is what six passes per style rebuild
+    reach = clearance + 1e-3 + _PASS_GROWTH_M
+    corners = np.asarray(vertices, dtype=np.float64)[np.asarray(triangles)]
+    lo, hi = out.min(axis=0) - reach, out.max(axis=0) + reach
+    near = ((corners.max(axis=1) >= lo) & (corners.min(axis=1) <= hi)).all(axis=1)
+    if not near.any():
+        return out
+    triangles = np.asarray(triangles)[near]
     # a point pushed off one triangle can come near another in a crease (behind the ears): a few passes
     for _ in range(6):
         tri, bary, dist, closest = closest_points(out[todo], vertices, triangles, max_distance=clearance + 1e-3)
@@ -238,7 +254,8 @@ def _resample(path: np.ndarray, n: int, min_length: float, normal: np.ndarray) -
 
 # ----------------------------------------------------------------------------------------- growing
 def grow_strands(style: HairStyle | str, model, shape=None, *, colour: HairColour | None = None,
-                 density: float = 1.0, seed: int = 0, catalog: str | os.PathLike | None = None) -> HairStrands:
+                 density: float = 1.0, seed: int = 0, catalog: str | os.PathLike | None = None,
+                 clear_of_body: bool = True) -> HairStrands:
     """A style's strands on a body shape, in the rest pose, skinned to the body's skeleton.
 
     Args:
@@ -250,6 +267,9 @@ def grow_strands(style: HairStyle | str, model, shape=None, *, colour: HairColou
             strands (1,200 guides, 11 children each, times the style's coverage), 500 brow and
             240 lash strands.
         seed: the random seed (same inputs and seed, same strands).
+        clear_of_body: push every point but the roots out of the body to the clearance (False for
+            strands about to be carried onto another skin, which pushes them out of that one:
+            :func:`fiton_usd.hair.transfer.carry_onto_surface`).
 
     Returns:
         :class:`HairStrands`: ``points (N, 3) float32`` metres, ``counts``, ``widths``, ``colours``,
@@ -296,8 +316,10 @@ def grow_strands(style: HairStyle | str, model, shape=None, *, colour: HairColou
     # roots exactly on the surface, the rest outside it
     curves[:, 0] = barycentric_points(body, root_ids, root_bary)
     # deep points first (the collider's candidates), then exactly within the clearance
-    rest = _push_out(curves[:, 1:].reshape(-1, 3), collider, clearance)
-    rest = _push_out_exact(rest, body, triangles, normals, clearance)
+    rest = curves[:, 1:].reshape(-1, 3)
+    if clear_of_body:
+        rest = _push_out(rest, collider, clearance)
+        rest = _push_out_exact(rest, body, triangles, normals, clearance)
     rest = rest.reshape(s, n_pts - 1, 3)
     curves[:, 1:] = rest
     if style.kind == "hair":  # the push-out slides a fringe's tips down the brow ridge: held at the brows

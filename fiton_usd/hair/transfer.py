@@ -24,6 +24,10 @@ from ..errors import ShapeError
 from . import constants as C
 from ._types import HairStrands
 
+#: Roots are looked for on the skin within this of the body's scalp's box (the stitched scalp lies
+#: 0.8-2 mm from the body's, see the module docstring).
+ROOT_SEARCH_M = 0.03
+
 __all__ = ["carry_onto_surface", "root_offsets", "grow_for_avatar", "skin_triangles"]
 
 
@@ -84,7 +88,12 @@ def carry_onto_surface(strands: HairStrands, points: np.ndarray, triangles: np.n
     repeats = ROOT_REPEATS if strands.basis == "bspline" else 1
     starts, is_root = _root_rows(strands, repeats)
     old_roots = np.asarray(strands.points, dtype=np.float64)[starts]
-    tri, bary, _, _ = closest_points(old_roots, vertices, tris)
+    # the skin near the roots (a personalised scalp lies millimetres from the body's): a small search tree
+    corners = vertices[tris]
+    lo, hi = old_roots.min(axis=0) - ROOT_SEARCH_M, old_roots.max(axis=0) + ROOT_SEARCH_M
+    near = np.flatnonzero(((corners.max(axis=1) >= lo) & (corners.min(axis=1) <= hi)).all(axis=1))
+    tri, bary, _, _ = closest_points(old_roots, vertices, tris[near])
+    tri = near[tri]
     corners = tris[tri]
     num_joints = int(max(ji.max(), strands.joint_indices.max())) + 1
     corner_w = _dense_weights(ji[corners.ravel()], jw[corners.ravel()], num_joints).reshape(len(tri), 3, -1)
@@ -131,10 +140,11 @@ def grow_for_avatar(style, model, shape, avatar, **grow) -> HairStrands:
     from .cap import scalp_cap
     from .strands import grow_strands
 
-    strands = grow_strands(style, model, shape, **grow)
+    stitched = getattr(avatar, "head", None) is not None
+    strands = grow_strands(style, model, shape, clear_of_body=not stitched, **grow)
     skin = avatar.parts[0]
     triangles = skin_triangles(skin.faces)
-    if getattr(avatar, "head", None) is not None:
+    if stitched:
         strands = carry_onto_surface(strands, skin.points, triangles, skin.joint_indices, skin.joint_weights)
     if strands.style.kind == "hair":
         strands.cap = scalp_cap(strands.roots, skin.points, triangles, skin.joint_indices, skin.joint_weights)
