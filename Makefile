@@ -30,6 +30,10 @@ demo: setup
 	$(BIN)/fiton validate renders/demo/Sample/Sample.usda
 	$(BIN)/fiton render renders/demo/Sample/Sample.usda --size 384x512 --spp 16 --denoise --out renders/demo/sample
 	$(BIN)/fiton render renders/demo/Sample/Sample.usda --focus head --size 512x512 --spp 32 --denoise --out renders/demo/sample_head
+	$(BIN)/fiton build catalog/samples/dressed_01.jpg --name Ada --out renders/demo/Ada
+	$(BIN)/fiton validate renders/demo/Ada/Ada.usda
+	$(BIN)/fiton render renders/demo/Ada/Ada.usda --focus head --size 512x512 --spp 32 --denoise --out renders/demo/ada_head
+	$(BIN)/fiton render renders/demo/Ada/Ada.usda --turntable 8 --size 384x512 --spp 16 --denoise --out renders/demo/ada_turntable
 	$(BIN)/fiton hair list
 	$(BIN)/fiton garment list
 	$(BIN)/fiton dress renders/demo/Sample/Sample.usda --garments tshirt,trousers,jacket --out renders/demo/looks/Sample.usda

@@ -213,6 +213,15 @@ def _photo_hair(request: BuildRequest, model, shape: np.ndarray, avatar, obs, sk
               "style": style}
     if style is None:
         return {}, None, record, warnings
+    from .hair.catalog import check_topology, load_binding
+
+    try:  # the catalogue is bound to the open body: another body model gets no hair unless it was asked for
+        check_topology(load_binding(style), model)
+    except InputError as exc:
+        if request.hair != "auto":
+            raise
+        warnings.append(f"no hair grown: {exc}")
+        return {}, None, record | {"style": None, "read_style": reading.figures.get("style")}, warnings
     colour = reading.colour or HairColour()
     brows = colour if reading.eyebrow_colour is None else hair_colour_from_srgb(reading.eyebrow_colour)[0]
     grown = {style: grow_for_avatar(style, model, shape, avatar, colour=colour, density=AVATAR_DENSITY)}

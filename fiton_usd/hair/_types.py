@@ -65,6 +65,7 @@ class HairCap:
         points: ``(M, 3) float32`` metres; triangles: ``(F, 3) int32``.
         joint_indices, joint_weights: ``(M, K)`` the skin's weights at those vertices.
         skin_vertices: ``(M,) int64`` which skin vertex each cap point lifts.
+        normals: ``(M, 3) float32`` unit normals (the skin's vertex normals there).
     """
 
     points: np.ndarray
@@ -72,6 +73,7 @@ class HairCap:
     joint_indices: np.ndarray
     joint_weights: np.ndarray
     skin_vertices: np.ndarray
+    normals: np.ndarray
 
 
 @dataclass

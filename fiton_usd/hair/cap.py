@@ -54,10 +54,16 @@ def scalp_cap(roots: np.ndarray, points: np.ndarray, triangles: np.ndarray, join
     near[on[np.isfinite(distance)]] = True
     if not near.any():
         return None
+    # close the gaps: every triangle whose corners are all cap corners joins (a gap's rim vertex would be
+    # shared by two fans: a non-manifold vertex to USD's checkers)
+    corner = np.zeros(len(vertices), bool)
+    corner[tris[near].ravel()] = True
+    near |= corner[tris].all(axis=1)
     chosen = tris[near]
     used, local = np.unique(chosen, return_inverse=True)
     normals = _vertex_normals(vertices, tris)[used]
     lifted = vertices[used] + lift * normals
     return HairCap(points=lifted.astype(np.float32), triangles=local.reshape(-1, 3).astype(np.int32),
                    joint_indices=np.asarray(joint_indices)[used].astype(np.int32),
-                   joint_weights=np.asarray(joint_weights, dtype=np.float32)[used], skin_vertices=used)
+                   joint_weights=np.asarray(joint_weights, dtype=np.float32)[used], skin_vertices=used,
+                   normals=normals.astype(np.float32))

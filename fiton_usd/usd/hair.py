@@ -234,6 +234,8 @@ def _author_cap(stage: Usd.Stage, style_path: Sdf.Path, cap: HairCap, colour: Ha
     mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(cap.triangles), 3, dtype=np.int32)))
     mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.asarray(cap.triangles, dtype=np.int32).ravel()))
     mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(cap.normals, dtype=np.float32)))
+    mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
     mesh.CreateExtentAttr(_extent(points, np.zeros(1)))
     albedo = srgb_to_linear(np.asarray(colour.display_srgb, dtype=np.float64))
     mesh.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, albedo))]))
