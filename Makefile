@@ -60,6 +60,7 @@ eval: setup
 	$(BIN)/python tools/eval_models.py || status=1; \
 	$(BIN)/python tools/eval_photo.py --cases 20 --dressed-cases 40 || status=1; \
 	$(BIN)/python tools/eval_garments.py --shapes 5 || status=1; \
+	$(BIN)/python tools/eval_hair_clips.py || status=1; \
 	$(BIN)/python -m pytest -q -m slow -p no:cacheprovider || status=1; \
 	FITON_FUZZ=eval $(BIN)/python -m pytest -q tests/test_fuzz_readers.py -p no:cacheprovider --hypothesis-show-statistics || status=1; \
 	exit $$status

@@ -51,8 +51,9 @@ LASH_ROOT_WIDTH_M = 1.0e-4
 #: a subtle root-to-tip gradient for displayColor and the BSDF's melanin.
 TIP_LIGHTENING = 0.18
 
-#: Below this height (metres above the body's neck joint) strand points blend from the head joint to the
-#: neck joint; a strand's weights are its root's (see :func:`fiton_usd.hair.strands.grow_strands`).
+#: Strand points lower than the neck joint blend, over this height (metres), from their root's weights to the
+#: weights of the skin they hang over (:func:`fiton_usd.hair.settle.follow_weights`): 6 cm, the nape to the
+#: shoulders' line (neck_01 is 1.48 m, the clavicles 1.40 m high on the default body).
 NAPE_BLEND_M = 0.06
 
 #: MakeHuman's hm08 rest pose: landmark heights of the base mesh (metres above the floor,
@@ -103,3 +104,22 @@ CARD_OPACITY_THRESHOLD = 0.35
 #: plane, which leaves a curved head by ``(e/2)^2 / (2 R)`` for an edge ``e``: 0.4 mm for the widest
 #: root edge (1.25 cm) where the skull curves with a 5 cm radius.
 CARD_ROOT_TOLERANCE_M = 1.0e-3
+
+# ------------------------------------------------------------------------------------------- clips
+#: A strand point this near the skin (metres) takes the skin's weights at its closest point (it rests on
+#: the body and moves with it, as a garment does); farther out the root's weights take over, wholly at
+#: FOLLOW_CONTACT_M + FOLLOW_FADE_M (see :mod:`fiton_usd.hair.settle`). 2 cm holds the few layers of hair
+#: lying on the shoulders and back (children spread up to 6 mm around their guides, guides 1.5 mm off).
+FOLLOW_CONTACT_M = 0.02
+FOLLOW_FADE_M = 0.03
+#: The joint whose rest height is the nape's: strand points lower than it by NAPE_BLEND_M hang onto the body.
+NAPE_JOINT = "neck_01"
+#: The joints hair takes from the skin it lies on (open-body's spine, neck, head and shoulders): hair lying
+#: on an arm stays with the shoulders (it would rise with the arm in ``arms_raise``).
+FOLLOW_JOINTS = ("pelvis", "spine_01", "spine_02", "spine_03", "clavicle_l", "clavicle_r", "neck_01", "head")
+#: Passes of neighbour averaging of the weights along a strand: a strand bends over a few control points
+#: (5-8 cm on a long strand), not at one.
+FOLLOW_SMOOTHING_PASSES = 2
+#: Sweeps of :func:`fiton_usd.hair.settle.settle_clips` over the clip frames (a move made for one frame is
+#: checked again in every other frame in the next sweep).
+SETTLE_PASSES = 3

@@ -134,10 +134,12 @@ def grow_for_avatar(style, model, shape, avatar, **grow) -> HairStrands:
 
     An avatar with its body's head gets the strands as grown; one with a stitched head
     (``avatar.head`` set) gets them carried onto its skin, ``avatar.parts[0]``
-    (:func:`carry_onto_surface`). Head hair gets a scalp cap on that skin
-    (:func:`~fiton_usd.hair.cap.scalp_cap`).
+    (:func:`carry_onto_surface`). The strands are settled through the avatar's clips
+    (:func:`~fiton_usd.hair.settle.settle_for_avatar`: add the clips first). Head hair gets a
+    scalp cap on that skin (:func:`~fiton_usd.hair.cap.scalp_cap`).
     """
     from .cap import scalp_cap
+    from .settle import settle_for_avatar
     from .strands import grow_strands
 
     stitched = getattr(avatar, "head", None) is not None
@@ -146,6 +148,8 @@ def grow_for_avatar(style, model, shape, avatar, **grow) -> HairStrands:
     triangles = skin_triangles(skin.faces)
     if stitched:
         strands = carry_onto_surface(strands, skin.points, triangles, skin.joint_indices, skin.joint_weights)
+    # through every clip the avatar has so far: weights from where a strand lies, kept out of the skin
+    strands = settle_for_avatar(strands, avatar)[0]
     if strands.style.kind == "hair":
         strands.cap = scalp_cap(strands.roots, skin.points, triangles, skin.joint_indices, skin.joint_weights)
     return strands
