@@ -192,14 +192,15 @@ def _photo_hair(request: BuildRequest, model, shape: np.ndarray, avatar, obs, sk
                 ) -> tuple[dict, str | None, dict, list]:
     """The hair of a build: read from the photo (style, colour, brows), grown on the avatar's head.
 
-    Returns the avatar's ``hair`` (style id → strands: the style, the catalogue's brows
-    and lashes in the photo's colours), the selected style (None: bald), ``fit.json``'s
-    ``hair`` record (the reading's figures, ``read_style`` and ``runner_up`` with their
-    scores, ``requested``, and ``style``: the id grown) and warnings (a head cut off or
-    unseen: no hair).
+    Returns the avatar's ``hair`` (style id → strands: the style, and the catalogue's brows
+    and lashes in the brows' colour — a bald head keeps its brows and lashes whenever the
+    face was seen), the selected style (None: bald), ``fit.json``'s ``hair`` record (the
+    reading's figures, ``read_style`` and ``runner_up`` with their scores, ``requested``,
+    ``style``: the id grown, ``brows``: the brow and lash ids grown) and warnings (a head
+    cut off or unseen: no head hair).
     """
     from .hair import HairColour
-    from .hair.catalog import list_styles
+    from .hair.catalog import check_topology, list_styles, load_binding
     from .hair.constants import AVATAR_DENSITY
     from .hair.photo import hair_colour_from_srgb, read_hair
     from .hair.transfer import grow_for_avatar
@@ -210,24 +211,24 @@ def _photo_hair(request: BuildRequest, model, shape: np.ndarray, avatar, obs, sk
     style = request.hair if request.hair != "auto" else (reading.style if reading.present else None)
     # the photo's reading (its style and runner-up with their scores), then what was grown
     record = {**reading.figures, "read_style": reading.figures.get("style"), "requested": request.hair,
-              "style": style}
-    if style is None:
+              "style": style, "brows": []}
+    faces = [sid for kind in ("eyebrows", "eyelashes") for sid in list_styles(kind=kind)[:1]]
+    if style is None and (obs.face is None or reading.eyebrow_colour is None):
         return {}, None, record, warnings
-    from .hair.catalog import check_topology, load_binding
-
     try:  # the catalogue is bound to the open body: another body model gets no hair unless it was asked for
-        check_topology(load_binding(style), model)
+        check_topology(load_binding(style or faces[0]), model)
     except InputError as exc:
         if request.hair != "auto":
             raise
         warnings.append(f"no hair grown: {exc}")
-        return {}, None, record | {"style": None, "read_style": reading.figures.get("style")}, warnings
+        return {}, None, record | {"style": None}, warnings
     colour = reading.colour or HairColour()
     brows = colour if reading.eyebrow_colour is None else hair_colour_from_srgb(reading.eyebrow_colour)[0]
-    grown = {style: grow_for_avatar(style, model, shape, avatar, colour=colour, density=AVATAR_DENSITY)}
-    for kind, tint in (("eyebrows", brows), ("eyelashes", brows)):
-        for sid in list_styles(kind=kind)[:1]:
-            grown[sid] = grow_for_avatar(sid, model, shape, avatar, colour=tint)
+    grown = {} if style is None else {style: grow_for_avatar(style, model, shape, avatar, colour=colour,
+                                                             density=AVATAR_DENSITY)}
+    for sid in faces:
+        grown[sid] = grow_for_avatar(sid, model, shape, avatar, colour=brows)
+    record["brows"] = faces
     return grown, style, record, warnings
 
 
@@ -297,12 +298,6 @@ def build(request: BuildRequest) -> BuildResult:
                                  skin_tone=skin.albedo_srgb)
         avatar.record["source"] = str(request.photo)
     timings["face_fit_s"] = 0.0 if face_fit is None else face_fit.seconds
-    hair_record, hair_warnings = None, []
-    if request.hair != "none":
-        t3 = time.perf_counter()
-        avatar.hair, avatar.hair_selection, hair_record, hair_warnings = _photo_hair(request, model, fit.shape,
-                                                                                     avatar, obs, skin)
-        timings["hair_s"] = time.perf_counter() - t3
     # the photo clip: the fitted pose, with the face fit's head correction
     pose = np.zeros((len(avatar.joint_names), 3))
     pose[: model.num_joints] = fit.pose
@@ -311,6 +306,13 @@ def build(request: BuildRequest) -> BuildResult:
         pose[j] = (Rotation.from_rotvec(pose[j]) * Rotation.from_rotvec(face_fit.rotation)).as_rotvec()
     avatar.clips["photo"] = Clip("photo", np.array([1.0]), pose[None], fit.root_translation[None])
     avatar.default_clip = "photo"
+    # the hair after the photo clip: it is settled through every clip the avatar has (hair.settle)
+    hair_record, hair_warnings = None, []
+    if request.hair != "none":
+        t3 = time.perf_counter()
+        avatar.hair, avatar.hair_selection, hair_record, hair_warnings = _photo_hair(request, model, fit.shape,
+                                                                                     avatar, obs, skin)
+        timings["hair_s"] = time.perf_counter() - t3
     # the overlay: the body posed by the photo clip, through the reported camera
     cam = Camera.from_opencv(fit.camera["K"], fit.camera["R"], fit.camera["t"], obs.photo.width, obs.photo.height)
     posed = model.forward(shape=fit.shape, pose=fit.pose, dtype=np.float64).vertices + fit.root_translation

@@ -110,8 +110,10 @@ def test_without_attributes_each_is_estimated(builds):
     assert all(person[key]["source"] == "estimated" and person[key]["given"] is None
                for key in ("height_m", "weight_kg", "age_years"))
     assert f"person: {person['sex']} (estimated, confidence {person['sex_confidence']:.2f})" in run["out"]
-    # the hair is read from the photo by default: the sample's head is bald, so no style and no hair step
+    # the hair is read from the photo by default: the sample's head is bald, so no style; a bald man
+    # keeps his brows and lashes
     assert run["fit"]["hair"]["requested"] == "auto" and run["fit"]["hair"]["style"] is None
+    assert run["fit"]["hair"]["brows"] == ["eyebrow001", "eyelashes01"]
 
 
 def test_summary_line_reports_the_stance(builds):

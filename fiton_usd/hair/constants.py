@@ -123,3 +123,7 @@ FOLLOW_SMOOTHING_PASSES = 2
 #: Sweeps of :func:`fiton_usd.hair.settle.settle_clips` over the clip frames (a move made for one frame is
 #: checked again in every other frame in the next sweep).
 SETTLE_PASSES = 3
+#: Frames of each clip the settle looks at (hair.settle.key_frames: evenly spaced and the clip's extreme):
+#: the clips are smooth swings, and all 118 frames of an avatar's clips cost the build 15-19 s
+#: (bob01, long01, a loaded 2-core machine); tools/eval_hair_clips.py checks every frame.
+SETTLE_FRAMES_PER_CLIP = 8

@@ -54,7 +54,19 @@ _MIN_WEIGHT = 1e-4
 
 
 # ------------------------------------------------------------------------------------------ frames
-def clip_transforms(parents: np.ndarray, rest_joints: np.ndarray, clips) -> np.ndarray:
+def key_frames(pose: np.ndarray, count: int) -> np.ndarray:
+    """Indices of at most ``count`` frames of ``pose (T, J, 3)`` that stand for a smooth clip: evenly
+    spaced from the first to the last, and the frame farthest from the rest pose (a swing's extreme)."""
+    frames = len(pose)
+    if frames <= count:
+        return np.arange(frames)
+    deflection = np.linalg.norm(np.asarray(pose, dtype=np.float64), axis=2).sum(axis=1)
+    even = np.round(np.linspace(0, frames - 1, max(count - 1, 2))).astype(int)
+    return np.unique(np.concatenate([even, [int(np.argmax(deflection))]]))
+
+
+def clip_transforms(parents: np.ndarray, rest_joints: np.ndarray, clips, *,
+                    frames_per_clip: int | None = None) -> np.ndarray:
     """``(F, J, 4, 4) float64``: the skinning transforms of every distinct frame of ``clips``, the rest pose first.
 
     Args:
@@ -63,6 +75,7 @@ def clip_transforms(parents: np.ndarray, rest_joints: np.ndarray, clips) -> np.n
             joint frames: the bind transforms are translations, as fiton's skeletons are).
         clips: :class:`~fiton_usd.assemble.Clip` values (``pose (T, J, 3)`` local axis-angle,
             ``translation (T, 3)`` of the root).
+        frames_per_clip: at most this many frames of each clip (:func:`key_frames`); None: all.
 
     A skinning transform takes a rest-pose point bound to a joint to its posed place, as UsdSkel's
     ``ComputeSkinningTransforms`` does (joint world transform times the inverse bind transform).
@@ -72,8 +85,12 @@ def clip_transforms(parents: np.ndarray, rest_joints: np.ndarray, clips) -> np.n
     parents = np.asarray(parents)
     rest_joints = np.asarray(rest_joints, dtype=np.float64)
     j = len(parents)
-    poses = [np.zeros((1, j, 3))] + [np.asarray(c.pose, dtype=np.float64).reshape(-1, j, 3) for c in clips]
-    moves = [np.zeros((1, 3))] + [np.asarray(c.translation, dtype=np.float64).reshape(-1, 3) for c in clips]
+    poses, moves = [np.zeros((1, j, 3))], [np.zeros((1, 3))]
+    for clip in clips:
+        pose = np.asarray(clip.pose, dtype=np.float64).reshape(-1, j, 3)
+        keep = np.arange(len(pose)) if frames_per_clip is None else key_frames(pose, frames_per_clip)
+        poses.append(pose[keep])
+        moves.append(np.asarray(clip.translation, dtype=np.float64).reshape(-1, 3)[keep])
     pose, move = np.concatenate(poses), np.concatenate(moves)
     _, skin = rigid_transforms(rodrigues(pose.reshape(-1, 3)).reshape(len(pose), j, 3, 3),
                                np.broadcast_to(rest_joints, (len(pose), j, 3)).copy(), parents)
@@ -411,7 +428,8 @@ def settle_for_avatar(strands: HairStrands, avatar) -> tuple[HairStrands, dict]:
 
     skin = avatar.parts[0]
     names = list(avatar.joint_names)
-    frames = clip_transforms(avatar.parents, avatar.rest_joints, list(avatar.clips.values()))
+    frames = clip_transforms(avatar.parents, avatar.rest_joints, list(avatar.clips.values()),
+                             frames_per_clip=C.SETTLE_FRAMES_PER_CLIP)
     nape = float(np.asarray(avatar.rest_joints)[names.index(C.NAPE_JOINT), 1]) if C.NAPE_JOINT in names else None
     follow = np.array([names.index(j) for j in C.FOLLOW_JOINTS if j in names], dtype=np.int64)
     return settle_clips(strands, skin_rest_points(skin, getattr(avatar, "expression", None)),
