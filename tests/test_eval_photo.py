@@ -126,6 +126,10 @@ def test_hair_figures_compare_classes_and_melanin_colours():
     blond = {"hair": {"style": "short03", "colour": {"eumelanin": 0.2, "pheomelanin": 0.2}}}
     assert hair_figures.style_figures(blond, truth)["hair_class_correct"] == 0.0
     assert hair_figures.colour_delta_e(blond, truth) > 20
+    tail_hidden = {"hair": {"style": "short03"}}  # a ponytail seen from the front: flat hair above the chin
+    figures = hair_figures.style_figures(tail_hidden, {"hair": {"style": "ponytail01"}})
+    assert figures["hair_class_correct"] == 0.0 and figures["hair_class_frontal"] == 1.0
+    assert hair_figures.style_figures(blond, {"hair": {"style": "long01"}})["hair_class_frontal"] == 0.0
     bald = {"hair": {"style": None}}
     assert hair_figures.style_figures(bald, {"hair": {"style": None}})["hair_class_correct"] == 1.0
     # polygons to triangles: a quad and a pentagon fan out from their first corner

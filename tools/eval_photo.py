@@ -69,6 +69,7 @@ TARGETS = {
     "jaw_open_err": ("jawOpen abs error median", 0.15, "max", "median"),
     "face_coverage": ("visible-face texture coverage median", 0.95, "min", "median"),
     "hair_class_correct": ("hair style class right (share)", 0.80, "min", "mean"),
+    "hair_class_frontal": ("hair style class right as a front photo shows it (share)", None, "min", "mean"),
     "hair_de2000": ("hair colour ΔE2000 median", 8.0, "max", "median"),
     "head_iou": ("head-region silhouette IoU with hair, median", 0.90, "min", "median"),
     "head_iou_bald": ("head-region silhouette IoU bald (the figure before hair), median", None, "min", "median"),

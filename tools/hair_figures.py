@@ -1,7 +1,9 @@
 """The hair figures of the photo evaluation (tools/eval_photo.py): style class, colour, head-region IoU.
 
 - **Style class**: a style's (length, volume, tied) classes from the catalogue. A build is right
-  when the style it grew has the true style's classes, or when both are bald.
+  when the style it grew has the true style's classes, or when both are bald; and right as the
+  photo shows it when a tied true style (its tail behind the head) is read as a flat style
+  above the chin.
 - **Colour**: ΔE2000 between the true hair's colour and the grown hair's, each the fibre's
   multiple-scattering albedo of its melanin (:func:`fiton_usd.hair.photo.melanin_colour`): what
   Mitsuba's hair BSDF makes of it, so a reading that is right in melanin is right here.
@@ -35,13 +37,25 @@ def style_class(style_id: str | None) -> tuple | None:
     return style.length, style.volume, style.tied
 
 
+def frontal_classes(style_id: str | None) -> set:
+    """The classes a front photo can show of a style: its own, and for a tied style (a ponytail or a braid
+    gathered behind the head, its tail hidden) a flat style that ends above the chin."""
+    own = style_class(style_id)
+    if own is None or not own[2]:
+        return {own}
+    return {own} | {(length, "flat", False) for length in ("cropped", "short", "ears")}
+
+
 def style_figures(report: dict, truth: dict) -> dict:
-    """``hair_style_true``/``hair_style_fit`` and ``hair_class_correct`` (1/0) for one build."""
+    """``hair_style_true``/``hair_style_fit``, ``hair_class_correct`` (1/0: the grown style has the true
+    style's classes) and ``hair_class_frontal`` (1/0: it has classes a front photo of the true style shows,
+    :func:`frontal_classes`) for one build."""
     record = report.get("hair") or {}
     fit = record.get("style")
     true = truth["hair"]["style"]
     return {"hair_style_true": true or "bald", "hair_style_fit": fit or "bald",
-            "hair_class_correct": float(style_class(fit) == style_class(true))}
+            "hair_class_correct": float(style_class(fit) == style_class(true)),
+            "hair_class_frontal": float(style_class(fit) in frontal_classes(true))}
 
 
 def colour_delta_e(report: dict, truth: dict) -> float:

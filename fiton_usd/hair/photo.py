@@ -131,8 +131,11 @@ LONG_ANCHOR_BELOW = 0.9
 #: Volume anchors: hair width over face width for flat, full, big (a skull with flat hair is about 1.25
 #: face-oval widths; an afro 2 or more).
 VOLUME_WIDTH_ANCHORS = (1.3, 1.6, 2.1)
-#: ... and hair height above the face oval's top, in face heights (the bald skull is about 0.35).
-VOLUME_HEIGHT_ANCHORS = (0.42, 0.55, 1.0)
+#: ... and hair height above the face oval's top, in face heights (the bald skull is about 0.35). Big
+#: hair starts where the catalogue's flat and full styles end: photographed (tools/eval_photo.py's
+#: dressed set) they reach 0.25-0.52 face heights over the oval, afro01 0.55-0.72 (its shell stands
+#: 2.1 cm off the skull, the others 0.5-0.8 cm); a real afro stands higher still.
+VOLUME_HEIGHT_ANCHORS = (0.36, 0.46, 0.6)
 #: A side with less than this share of the other side's hair below the ears is bare (a tail on one side).
 TIED_SIDE_RATIO = 0.25
 #: Hair below the ears on a side must cover this share of a face width² to count as a side's hair.
