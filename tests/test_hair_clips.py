@@ -7,9 +7,9 @@ import pytest
 from pxr import UsdGeom
 
 from fiton_usd.assemble import Clip
-from fiton_usd.garments.collision import _vertex_normals
 from fiton_usd.garments.skinning import closest_points, linear_blend_skin
 from fiton_usd.geometry import winding_number
+from fiton_usd.hair._surface import signed_distance
 from fiton_usd.hair.settle import clip_transforms, skin_rest_points
 from fiton_usd.hair.strands import ROOT_REPEATS
 from fiton_usd.hair.transfer import skin_triangles
@@ -37,16 +37,6 @@ def root(kai, tmp_path_factory):
     return write_avatar(kai, tmp_path_factory.mktemp("clips") / "Kai")
 
 
-def _signed_distance(points, vertices, triangles, within=0.03):
-    tri, bary, dist, closest = closest_points(points, vertices, triangles, max_distance=within)
-    out = np.full(len(points), np.inf)
-    hit = tri >= 0
-    normal = np.einsum("nk,nkd->nd", bary[hit], _vertex_normals(vertices, triangles)[triangles[tri[hit]]])
-    side = np.einsum("nd,nd->n", points[hit] - closest[hit], normal)
-    out[hit] = np.where(side < 0, -dist[hit], dist[hit])
-    return out
-
-
 def _root_rows(counts):
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     is_root = np.zeros(int(np.sum(counts)), bool)
@@ -72,7 +62,7 @@ def test_roots_stay_on_the_skinned_scalp_and_no_point_enters_the_body_in_a_clip(
         worst = max(worst, closest_points(strands[starts], skin, triangles)[2].max())
         if time in FRAMES:
             free = strands[~is_root]
-            distance = _signed_distance(free, skin, triangles)
+            distance = signed_distance(free, skin, triangles, within=0.03)
             assert distance.min() >= 0.0, f"{clip} frame {time}: {(distance < 0).sum()} points inside, " \
                                           f"{-distance.min() * 1e3:.1f} mm deep"
             # the winding number agrees for the points nearest the skin
@@ -115,5 +105,5 @@ def test_strands_bound_only_to_their_roots_weights_cut_into_the_body_in_a_bend(o
                               strands.joint_weights[starts][strand_of], extreme)
     settled = linear_blend_skin(strands.points.astype(np.float64), strands.joint_indices, strands.joint_weights,
                                 extreme)
-    assert (_signed_distance(rigid[~is_root], posed_skin, triangles) < 0).sum() > 100
-    assert (_signed_distance(settled[~is_root], posed_skin, triangles) < 0).sum() < 20
+    assert (signed_distance(rigid[~is_root], posed_skin, triangles, within=0.03) < 0).sum() > 100
+    assert (signed_distance(settled[~is_root], posed_skin, triangles, within=0.03) < 0).sum() < 20

@@ -8,31 +8,14 @@ import numpy as np
 import pytest
 
 from fiton_usd.errors import InputError
-from fiton_usd.garments.collision import _vertex_normals
-from fiton_usd.garments.skinning import closest_points
 from fiton_usd.geometry import winding_number
 from fiton_usd.hair import HairColour, catalog, strands
+from fiton_usd.hair._surface import signed_distance
 from fiton_usd.hair.constants import HAIR_CLEARANCE_M
 
 HAIR_IDS = ("afro01", "bob01", "bob02", "braid01", "long01", "ponytail01", "short01", "short02", "short03", "short04")
 #: A head turn as the ``head_turn`` clip's extreme frame: 45° yaw split between neck and head.
 TURN_RAD = np.radians(45.0)
-
-
-def signed_distance(points, vertices, triangles, *, within=0.02):
-    """Exact distance to the body surface, negative inside (side from the interpolated vertex normal).
-
-    Points farther than ``within`` metres from the surface get ``inf`` (checked by the winding number
-    where it matters: a point deep inside is near no surface only in a body thicker than 4 cm).
-    """
-    points = np.asarray(points, np.float64)
-    tri, bary, dist, closest = closest_points(points, vertices, triangles, max_distance=within)
-    out = np.full(len(points), np.inf)
-    hit = tri >= 0
-    normals = np.einsum("nk,nkd->nd", bary[hit], _vertex_normals(vertices, triangles)[triangles[tri[hit]]])
-    side = np.einsum("nd,nd->n", points[hit] - closest[hit], normals)
-    out[hit] = np.where(side < 0, -dist[hit], dist[hit])
-    return out
 
 
 def head_turn(model) -> np.ndarray:

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from fiton_usd.garments.skinning import closest_points
+from fiton_usd.hair._surface import signed_distance
 from fiton_usd.hair.constants import HAIR_CLEARANCE_M
-from fiton_usd.hair.strands import ROOT_REPEATS, _vertex_normals, grow_strands
+from fiton_usd.hair.strands import ROOT_REPEATS, grow_strands
 from fiton_usd.hair.transfer import carry_onto_surface, root_offsets, skin_triangles
 from fiton_usd.pipeline import AvatarRequest, make_avatar
 
@@ -29,19 +30,12 @@ def _skin(avatar):
     return np.asarray(part.points, dtype=np.float64), skin_triangles(part.faces)
 
 
-def _signed_distance(points, vertices, triangles):
-    tri, bary, dist, closest = closest_points(points, vertices, triangles)
-    normal = np.einsum("nk,nkd->nd", bary, _vertex_normals(vertices, triangles)[triangles[tri]])
-    side = np.einsum("nd,nd->n", points - closest, normal)
-    return np.where(side < 0, -dist, dist)
-
-
 def test_body_grown_hair_lies_inside_a_stitched_head(open_body, kai):
     """Why the carry exists: strands grown on the body's scalp sit under the stitched head's skin."""
     vertices, triangles = _skin(kai)
     grown = grow_strands("short02", open_body, np.asarray(kai.record["shape"]), density=0.5)
     assert np.median(root_offsets(grown, vertices, triangles)) > 3e-4  # the personalised scalp is elsewhere
-    inside = _signed_distance(grown.points.astype(np.float64), vertices, triangles) < 0
+    inside = signed_distance(grown.points.astype(np.float64), vertices, triangles) < 0
     assert inside.mean() > 0.01  # short hair hugs the scalp: some of it is hidden inside the head
 
 
@@ -54,7 +48,7 @@ def test_carried_roots_on_the_stitched_scalp_and_strands_outside(kai):
         for r in range(ROOT_REPEATS):
             free[starts + r] = False
         clearance = HAIR_CLEARANCE_M if strands.style.kind == "hair" else 0.3e-3
-        d = _signed_distance(strands.points[free].astype(np.float64), vertices, triangles)
+        d = signed_distance(strands.points[free].astype(np.float64), vertices, triangles)
         # never inside; at the clearance but in creases (eyelids, behind the ears), pushed along one normal
         assert d.min() > 0.0 and np.quantile(d, 0.01) > 0.7 * clearance, (sid, d.min())
         np.testing.assert_allclose(strands.joint_weights.sum(axis=1), 1.0, atol=1e-5)
@@ -113,7 +107,7 @@ def test_scalp_cap_under_the_roots(kai):
     strands = kai.hair["short02"]
     cap = strands.cap
     assert cap is not None and all(kai.hair[s].cap is None for s in ("eyebrow001", "eyelashes01"))
-    d = _signed_distance(cap.points.astype(np.float64), vertices, triangles)
+    d = signed_distance(cap.points.astype(np.float64), vertices, triangles)
     np.testing.assert_allclose(d, CAP_LIFT_M, atol=1.5e-4)  # off the skin, along the normals
     np.testing.assert_array_equal(cap.joint_indices, part.joint_indices[cap.skin_vertices])
     # every root lies under the cap: its closest cap point is within a lift and a little of it

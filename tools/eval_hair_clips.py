@@ -63,26 +63,12 @@ def _triangles(mesh) -> np.ndarray:
     return np.concatenate(out).astype(np.int64)
 
 
-def signed_distance(points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray,
-                    within: float = WITHIN_M) -> np.ndarray:
-    """Distance of ``points (N, 3)`` to the surface, negative inside; ``inf`` beyond ``within`` metres."""
-    from fiton_usd.garments.collision import _vertex_normals
-    from fiton_usd.garments.skinning import closest_points
-
-    tri, bary, dist, closest = closest_points(points, vertices, triangles, max_distance=within)
-    out = np.full(len(points), np.inf)
-    hit = tri >= 0
-    normal = np.einsum("nk,nkd->nd", bary[hit], _vertex_normals(vertices, triangles)[triangles[tri[hit]]])
-    side = np.einsum("nd,nd->n", points[hit] - closest[hit], normal)
-    out[hit] = np.where(side < 0, -dist[hit], dist[hit])
-    return out
-
-
 def measure_stage(root: Path, style_id: str, clips: list[str], frame_step: int = 1) -> dict:
     """Per clip: frames, max root offset (m), max points inside in a frame and max depth (m), on the composed stage."""
     from pxr import Usd, UsdGeom
 
     from fiton_usd.garments.skinning import closest_points
+    from fiton_usd.hair._surface import signed_distance
     from fiton_usd.hair.strands import ROOT_REPEATS
     from fiton_usd.usd.skel import skinned_points
     from fiton_usd.usd.stage import prepare_stage
@@ -108,7 +94,7 @@ def measure_stage(root: Path, style_id: str, clips: list[str], frame_step: int =
             skin = skinned_points(stage, t)[skin_path]
             strands = skinned_points(stage, t, schema=UsdGeom.BasisCurves)[curves_path]
             worst_root = max(worst_root, float(closest_points(strands[starts], skin, triangles)[2].max()))
-            d = signed_distance(strands[~is_root], skin, triangles)
+            d = signed_distance(strands[~is_root], skin, triangles, within=WITHIN_M)
             bad = d < 0
             if bad.any():
                 inside, depth = max(inside, int(bad.sum())), max(depth, float(-d[bad].min()))

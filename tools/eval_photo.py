@@ -190,18 +190,19 @@ def hair_row(model, truth: dict, folder: Path, res) -> dict:
     """The hair's figures of the default build ``res`` (see tools/hair_figures.py)."""
     import hair_figures
 
-    from fiton_usd.imageio import read_image
     from fiton_usd.pipeline import write_build
 
     row = hair_figures.style_figures(res.report, truth)
     row["hair_colour"] = truth["hair"]["colour_name"]
     row["hair_de2000"] = hair_figures.colour_delta_e(res.report, truth)
     row["hair_s"] = _get(res.report, "timings", "hair_s") or NA
-    mask = np.asarray(read_image(folder / truth["mask"]))[..., 0] > hair_figures.COVERED
+    mask = hair_figures.person_mask(folder / truth["photo"])
     with tempfile.TemporaryDirectory() as scratch:
         stage = write_build(res, Path(scratch) / truth["name"])
         row["head_iou"], row["head_iou_bald"] = hair_figures.head_region_iou(
-            stage, res.report["camera"], mask, hair_figures.shoulder_row(model, truth))
+            stage, res.report["camera"], mask,
+            hair_figures.shoulder_row(model, res.fit.shape, res.fit.pose, res.fit.root_translation,
+                                      res.report["camera"], mask.shape[::-1]))
     return row
 
 

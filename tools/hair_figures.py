@@ -7,10 +7,13 @@
 - **Colour**: ΔE2000 between the true hair's colour and the grown hair's, each the fibre's
   multiple-scattering albedo of its melanin (:func:`fiton_usd.hair.photo.melanin_colour`): what
   Mitsuba's hair BSDF makes of it, so a reading that is right in melanin is right here.
-- **Head-region IoU**: the person's true coverage (the renderer's alpha, ``mask.png``) against the
-  built avatar's silhouette, both above the true shoulder line (the shoulders' joints projected by
-  the true camera). The avatar is read from its written stage as plain UsdSkel skins it (meshes and
-  BasisCurves at the photo clip's time) and drawn through the fitted camera: meshes by
+- **Head-region IoU**: the person mask of the photo (``fiton_usd.capture.observe``'s, as the build
+  sees it; the renderer's alpha covers the scene's walls and floor too) against the built avatar's
+  silhouette, both above the shoulder line (the fitted body's shoulder joints
+  projected by the fitted camera: the photo's own frame; the true body's joints live in the
+  renderer's frame, which its stage preparation moves). The avatar is read from its written stage
+  as plain UsdSkel skins it (meshes and BasisCurves at the photo clip's time) and drawn through the
+  fitted camera: meshes by
   :func:`fiton_usd.render.raster.silhouette`, strands as lines :data:`SUPERSAMPLE` times finer than
   the photo, at their width (at least a sub-pixel's), then averaged back to the photo's pixels
   (covered where more than half is). The same with the hair prims left out is the bald figure.
@@ -73,18 +76,18 @@ def colour_delta_e(report: dict, truth: dict) -> float:
                              srgb_to_lab(np.asarray(fit, dtype=np.float64))))
 
 
-def shoulder_row(model, truth: dict) -> float:
-    """The true shoulder line's image row: the higher of the two shoulder joints, projected."""
+def shoulder_row(model, shape, pose, translation, camera: dict, size: tuple[int, int]) -> float:
+    """The shoulder line's image row: the base of the neck (the ``neck_01`` joint, level with the top of
+    the shoulders; the shoulder joints lie lower, where sleeves and collars widen the person) of the
+    body ``shape``, ``pose``, ``translation`` (a fit's), projected by its ``camera`` (OpenCV ``K``,
+    ``R``, ``t``) at ``size`` (width, height)."""
     from fiton_usd.render.camera import Camera
 
-    cam = truth["camera"]
-    camera = Camera.from_opencv(np.asarray(cam["K"]), np.asarray(cam["R"]), np.asarray(cam["t"]),
-                                cam["width"], cam["height"])
-    joints = model.forward(shape=np.asarray(truth["shape"]), pose=np.asarray(truth["pose"]),
-                           dtype=np.float64).joints.reshape(-1, 3)
+    cam = Camera.from_opencv(np.asarray(camera["K"]), np.asarray(camera["R"]), np.asarray(camera["t"]), *size)
+    joints = model.forward(shape=np.asarray(shape), pose=np.asarray(pose), dtype=np.float64).joints.reshape(-1, 3)
+    joints = joints + np.asarray(translation, dtype=np.float64).reshape(1, 3)
     names = list(model.joint_names)
-    rows = camera.project(joints[[names.index("upperarm_l"), names.index("upperarm_r")]])[:, 1]
-    return float(rows.min())
+    return float(cam.project(joints[[names.index("neck_01")]])[0, 1])
 
 
 def _strand_coverage(curves: list[tuple[np.ndarray, np.ndarray, np.ndarray]], camera) -> np.ndarray:
@@ -106,6 +109,19 @@ def _strand_coverage(curves: list[tuple[np.ndarray, np.ndarray, np.ndarray]], ca
             cv2.polylines(fine, [line.reshape(-1, 1, 2)], False, 1, thickness=t)
             start += n
     return fine.reshape(h, SUPERSAMPLE, w, SUPERSAMPLE).mean(axis=(1, 3))
+
+
+def person_mask(photo) -> np.ndarray:
+    """``(H, W) bool``: the person mask of ``photo`` as ``fiton build`` detects it, at the photo's size."""
+    import cv2
+
+    from fiton_usd.capture import observe
+
+    obs = observe(photo)
+    mask = np.asarray(obs.mask, dtype=np.uint8)
+    if mask.shape != (obs.photo.height, obs.photo.width):
+        mask = cv2.resize(mask, (obs.photo.width, obs.photo.height), interpolation=cv2.INTER_NEAREST)
+    return mask > 0
 
 
 def fan_triangles(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:

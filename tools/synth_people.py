@@ -15,7 +15,7 @@ Two sets:
   ±0.7 EV, and hair (:func:`draw_hair`: every catalogue style over each sex's
   cases, some men bald, colours from black to blond, red and grey, as the
   ``hair`` BSDF's melanin) with the catalogue's brows and lashes. The photo is a
-  JPEG; ``mask.png`` is the renderer's alpha (the person's true coverage).
+  JPEG.
 - **naked** (:func:`naked_case`): the set the evaluation always had — random
   shape coefficients, untextured skin tones, the studio rig and the orbit camera.
 
@@ -52,7 +52,7 @@ from fiton_usd.fit.person import BODY_DENSITY_KG_M3, mesh_volume, upright_lean_d
 from fiton_usd.models.phenotype import PHENOTYPE_NAMES, age_from_years  # noqa: E402
 
 #: Bump when a change alters the rendered cases of a set: the cache keys on it. Dressed version 2:
-#: the people carry hair (:func:`draw_hair`) and a true mask; everything else is version 1's draw.
+#: the people carry hair (:func:`draw_hair`); everything else is version 1's draw.
 GENERATOR_VERSIONS = {"dressed": 2, "naked": 1}
 #: The dressed draw's stream: version 1's, so a case's body, outfit, camera and light stay as they were.
 DRESSED_STREAM = 1
@@ -512,13 +512,12 @@ def dressed_case(index: int, *, seed: int, cache: Path = CACHE, models_=None, sp
                 raise
     if result is None:
         raise RuntimeError(f"case {index}: no pitch fits the figure in the frame")
-    from fiton_usd.imageio import read_image, write_image
+    from fiton_usd.imageio import read_image
 
     exif = rng.random() < EXIF_SHARE
     photo = folder / f"{name}.jpg"
     write_photo(photo, np.asarray(read_image(result.frames[0]))[..., :3], focal_35mm=focal_35 if exif else None)
-    write_image(folder / "mask.png", result.alpha[0])  # the person's true coverage (strands' too)
-    truth |= {"photo": str(photo.relative_to(folder)), "mask": "mask.png", "outfit": list(outfit), "fabrics": fabrics,
+    truth |= {"photo": str(photo.relative_to(folder)), "outfit": list(outfit), "fabrics": fabrics,
               "camera": camera_record(result.camera, 0.0, focal_35) | {"exif_focal": bool(exif)},
               "lighting": light_summary, "exposure_ev": ev, "frame_margin": margin, "spp": spp,
               "render_s": time.perf_counter() - t0}

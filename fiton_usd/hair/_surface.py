@@ -15,7 +15,8 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-__all__ = ["triangle_frames", "bind_points", "carry_points", "barycentric_points"]
+__all__ = ["triangle_frames", "bind_points", "carry_points", "barycentric_points", "signed_distance",
+           "check_skin"]
 
 
 def triangle_frames(corners: np.ndarray) -> np.ndarray:
@@ -66,3 +67,37 @@ def carry_points(vertices: np.ndarray, vertex_ids: np.ndarray, barycentric: np.n
     anchor = np.einsum("nk,nkd->nd", np.asarray(barycentric, dtype=np.float64), corners)
     frames = triangle_frames(corners)
     return anchor + np.einsum("nij,ni->nj", frames, np.asarray(offset, dtype=np.float64))
+
+
+def signed_distance(points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray, *,
+                    within: float = np.inf) -> np.ndarray:
+    """``(N,) float64`` metres from ``points (N, 3)`` to the mesh, negative inside; ``inf`` beyond ``within``.
+
+    The closest points are exact (:func:`fiton_usd.garments.skinning.closest_points`); the side comes
+    from the barycentric vertex normal there.
+    """
+    from ..garments.collision import _vertex_normals
+    from ..garments.skinning import closest_points
+
+    points = np.asarray(points, dtype=np.float64)
+    vertices = np.asarray(vertices, dtype=np.float64)
+    triangles = np.asarray(triangles, dtype=np.int64)
+    tri, bary, dist, closest = closest_points(points, vertices, triangles, max_distance=within)
+    out = np.full(len(points), np.inf)
+    hit = tri >= 0
+    normal = np.einsum("nk,nkd->nd", bary[hit], _vertex_normals(vertices, triangles)[triangles[tri[hit]]])
+    side = np.einsum("nd,nd->n", points[hit] - closest[hit], normal)
+    out[hit] = np.where(side < 0, -dist[hit], dist[hit])
+    return out
+
+
+def check_skin(vertices: np.ndarray, joint_indices: np.ndarray, joint_weights: np.ndarray):
+    """The skin's ``(V, 3) float64`` points and ``(V, K)`` weights as arrays, or :class:`ShapeError`."""
+    from ..errors import ShapeError
+
+    vertices = np.asarray(vertices, dtype=np.float64)
+    ji, jw = np.asarray(joint_indices), np.asarray(joint_weights, dtype=np.float64)
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or ji.shape != jw.shape or len(ji) != len(vertices):
+        raise ShapeError(f"skin points {vertices.shape}, joint indices {ji.shape} and weights {jw.shape} must be "
+                         "(V, 3), (V, K), (V, K)")
+    return vertices, ji, jw

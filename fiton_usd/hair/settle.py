@@ -41,6 +41,7 @@ import numpy as np
 
 from ..errors import ShapeError
 from . import constants as C
+from ._surface import check_skin
 from ._types import HairStrands
 
 log = logging.getLogger(__name__)
@@ -327,13 +328,9 @@ def settle_clips(strands: HairStrands, vertices: np.ndarray, triangles: np.ndarr
         ShapeError: skin arrays or transforms of mismatched shapes.
     """
     t0 = time.perf_counter()
-    vertices = np.asarray(vertices, dtype=np.float64)
+    vertices, ji, jw = check_skin(vertices, joint_indices, joint_weights)
     triangles = np.asarray(triangles, dtype=np.int64)
     transforms = np.asarray(transforms, dtype=np.float64)
-    ji, jw = np.asarray(joint_indices), np.asarray(joint_weights, dtype=np.float64)
-    if vertices.ndim != 2 or vertices.shape[1] != 3 or ji.shape != jw.shape or len(ji) != len(vertices):
-        raise ShapeError(f"skin points {vertices.shape}, joint indices {ji.shape} and weights {jw.shape} must be "
-                         "(V, 3), (V, K), (V, K)")
     if transforms.ndim != 4 or transforms.shape[2:] != (4, 4) or transforms.shape[1] <= ji.max():
         raise ShapeError(f"transforms must be (F, J, 4, 4) over the skin's joints, got {transforms.shape}")
     if clearance is None:

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import ShapeError
 from . import constants as C
+from ._surface import check_skin
 from ._types import HairStrands
 
 #: Roots are looked for on the skin within this of the body's scalp's box (the stitched scalp lies
@@ -77,12 +78,8 @@ def carry_onto_surface(strands: HairStrands, points: np.ndarray, triangles: np.n
     from ..garments.skinning import closest_points
     from .strands import ROOT_REPEATS, _collider, _push_out, _push_out_exact, _vertex_normals
 
-    vertices = np.asarray(points, dtype=np.float64)
+    vertices, ji, jw = check_skin(points, joint_indices, joint_weights)
     tris = np.asarray(triangles, dtype=np.int64)
-    ji, jw = np.asarray(joint_indices), np.asarray(joint_weights, dtype=np.float64)
-    if vertices.ndim != 2 or vertices.shape[1] != 3 or ji.shape != jw.shape or len(ji) != len(vertices):
-        raise ShapeError(f"skin points {vertices.shape}, joint indices {ji.shape} and weights {jw.shape} must be "
-                         "(V, 3), (V, K), (V, K)")
     if clearance is None:
         clearance = C.HAIR_CLEARANCE_M if strands.style.kind == "hair" else 0.3e-3
     repeats = ROOT_REPEATS if strands.basis == "bspline" else 1
