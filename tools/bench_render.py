@@ -9,8 +9,9 @@ Figures (medians of repeated runs in one process; 2-core machines are noisy):
   meshes loaded from PLY files in the same scene, target ratio <= 1.2;
 - 16 spp + OIDN denoising and plain 64 spp against a 512 spp reference: PSNR
   and seconds (denoised 16 spp should win on both);
-- hair (issue 13): the same 64 spp frame with the catalogue's bob01 grown at the default
-  density (about 14k strands, brows and lashes) against the bald frame (its hair layer
+- hair (issue 13): the same 64 spp frame with the catalogue's bob01 as avatars grow it
+  (``hair.transfer.grow_for_avatar`` at ``AVATAR_DENSITY``: 7,200 strands over a scalp cap,
+  settled through the clips; brows and lashes) against the bald frame (its hair layer
   muted), frames interleaved, CPU seconds (robust to other load on the machine), target
   ratio <= 2; and the same for a head close-up (``--focus head``; no target: the hair fills
   most of the frame the bald head leaves to the cheap backdrop).
@@ -58,11 +59,13 @@ def psnr(a: np.ndarray, b: np.ndarray) -> float:
 
 def hair_ratios(mi, body, folder: Path, size: int, repeat: int) -> tuple[float, float]:
     """CPU-seconds ratios hair / bald of a 64 spp frame: default framing and a head close-up."""
-    from fiton_usd.hair.strands import grow_strands
+    from fiton_usd.hair.constants import AVATAR_DENSITY
+    from fiton_usd.hair.transfer import grow_for_avatar
     from fiton_usd.render.scene import read_curves, scene_points
 
     avatar = body_avatar(body, name="Hairy")
-    avatar.hair = {sid: grow_strands(sid, body) for sid in ("bob01", "eyebrow001", "eyelashes01")}
+    avatar.hair = {sid: grow_for_avatar(sid, body, None, avatar, density=AVATAR_DENSITY if sid == "bob01" else 1.0)
+                   for sid in ("bob01", "eyebrow001", "eyelashes01")}
     root = write_avatar(avatar, folder / "Hairy")
     ratios = []
     for focus in ("body", "head"):
