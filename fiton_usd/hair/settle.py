@@ -169,14 +169,20 @@ def _anchors(points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray):
     ring = np.arange(int(degree.max()))
     slot = np.minimum(ring[None], np.maximum(degree[:, None] - 1, 0)) + first[:, None]
     incident = owner[np.minimum(slot, len(owner) - 1)]  # (V, D)
-    cand = incident[nearest]  # (N, D)
-    corners = vertices[triangles[cand]]  # (N, D, 3, 3)
-    closest, bary = closest_points_on_triangles(points[:, None], corners[..., 0, :], corners[..., 1, :],
-                                                corners[..., 2, :])
-    dist = np.linalg.norm(closest - points[:, None], axis=2)
-    best = np.argmin(dist, axis=1)
-    rows = np.arange(len(points))
-    return cand[rows, best], bary[rows, best], dist[rows, best]
+    # only each point's own ring (a vertex has 6 triangles on average, the padding up to D would
+    # triple nothing but the cost)
+    count = np.maximum(degree[nearest], 1)
+    rows = np.repeat(np.arange(len(points)), count)
+    starts = np.concatenate([[0], np.cumsum(count)[:-1]])
+    cand = incident[nearest[rows], np.arange(len(rows)) - starts[rows]]  # (M,)
+    corners = vertices[triangles[cand]]  # (M, 3, 3)
+    closest, bary = closest_points_on_triangles(points[rows], corners[:, 0], corners[:, 1], corners[:, 2])
+    dist = np.linalg.norm(closest - points[rows], axis=1)
+    # the nearest candidate per point: rows are grouped, so the group minimum is a reduceat
+    best_dist = np.minimum.reduceat(dist, starts)
+    is_best = dist == best_dist[rows]
+    first = np.flatnonzero(is_best)[np.unique(rows[is_best], return_index=True)[1]]
+    return cand[first], bary[first], dist[first]
 
 
 def _neighbours(strand_of: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
