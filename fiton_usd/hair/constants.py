@@ -125,5 +125,7 @@ FOLLOW_SMOOTHING_PASSES = 2
 SETTLE_PASSES = 3
 #: Frames of each clip the settle looks at (hair.settle.key_frames: evenly spaced and the clip's extreme):
 #: the clips are smooth swings, and all 118 frames of an avatar's clips cost the build 15-19 s
-#: (bob01, long01, a loaded 2-core machine); tools/eval_hair_clips.py checks every frame.
-SETTLE_FRAMES_PER_CLIP = 8
+#: (bob01, long01, a loaded 2-core machine); tools/eval_hair_clips.py checks every frame. With 8 a
+#: long style entered the back between them in neck_bend (long01 2,139 points, 7.4 mm; braid01 486);
+#: with 16, 7 and 12 points, 4.4 and 2.4 mm.
+SETTLE_FRAMES_PER_CLIP = 16
