@@ -54,8 +54,15 @@ bench: setup
 	$(BIN)/python tools/bench_look.py
 	$(BIN)/python tools/bench_build.py
 
+# Blender's Python module (bpy 5.0.1 for Python 3.11, pins numpy 1.26, about 1 GB) in a venv of its own:
+# tests/test_blender_client.py drives it as a subprocess, the foreign client reading our stages.
+BPY_VENV := .venv-bpy
+.PHONY: setup-bpy
+setup-bpy:
+	@sh tools/setup_bpy.sh "$(BPY_VENV)"
+
 # Every evaluation runs; the target fails (exit 1) if any missed its figures.
-eval: setup
+eval: setup setup-bpy
 	@status=0; \
 	$(BIN)/python tools/eval_models.py || status=1; \
 	$(BIN)/python tools/eval_photo.py --cases 20 --dressed-cases 40 || status=1; \

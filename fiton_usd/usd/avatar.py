@@ -211,14 +211,28 @@ def _moving_shapes(part: MeshPart) -> list[str]:
     return [n for n, o in part.blend_shapes.items() if np.abs(o).max() > 0]
 
 
+def author_expression_weights(anim: UsdSkel.Animation, shapes: list[str], expression: dict[str, float],
+                              time: float) -> None:
+    """The held expression on ``anim``: ``blendShapes`` and their weights, as a default and one time sample.
+
+    UsdSkel reads either (the default at the default time, the sample, held,
+    at every other time). Blender's USD import (5.0.1) reads blend-shape
+    weights only from time samples and leaves a default-only value out, so the
+    avatar's expression would be lost there (``docs/clients.md``).
+    """
+    anim.CreateBlendShapesAttr(Vt.TokenArray(shapes))
+    weights = Vt.FloatArray([float(expression.get(n, 0.0)) for n in shapes])
+    attr = anim.CreateBlendShapeWeightsAttr(weights)
+    attr.Set(weights, Usd.TimeCode(time))
+
+
 def _author_clip(stage: Usd.Stage, path: Sdf.Path, clip, joints: list[str],
                  local_offsets: np.ndarray, root: np.ndarray, shapes: list[str],
                  expression: dict[str, float]) -> None:
     anim = UsdSkel.Animation.Define(stage, path)
     anim.CreateJointsAttr(Vt.TokenArray(joints))
     if shapes:
-        anim.CreateBlendShapesAttr(Vt.TokenArray(shapes))
-        anim.CreateBlendShapeWeightsAttr(Vt.FloatArray([float(expression.get(n, 0.0)) for n in shapes]))
+        author_expression_weights(anim, shapes, expression, float(clip.times[0]))
     translations = anim.CreateTranslationsAttr()
     rotations = anim.CreateRotationsAttr()
     scales = anim.CreateScalesAttr()
@@ -229,9 +243,12 @@ def _author_clip(stage: Usd.Stage, path: Sdf.Path, clip, joints: list[str],
         offsets[root] += clip.translation[f]
         q = Rotation.from_rotvec(clip.pose[f]).as_quat()  # x, y, z, w
         quats = Vt.QuatfArray([Gf.Quatf(float(w), float(x), float(y), float(z)) for x, y, z, w in q])
-        time = Usd.TimeCode.Default() if is_static else Usd.TimeCode(float(t))
-        translations.Set(Vt.Vec3fArray.FromNumpy(offsets.astype(np.float32)), time)
-        rotations.Set(quats, time)
+        # a static pose (rest, apose, tpose) also gets one time sample: Blender's USD import
+        # (5.0.1) reads a SkelAnimation only from its time samples and drops a default-only pose
+        times = (Usd.TimeCode.Default(), Usd.TimeCode(float(t))) if is_static else (Usd.TimeCode(float(t)),)
+        for time in times:
+            translations.Set(Vt.Vec3fArray.FromNumpy(offsets.astype(np.float32)), time)
+            rotations.Set(quats, time)
 
 
 def _write_body_layer(path: Path, avatar: Avatar) -> dict:

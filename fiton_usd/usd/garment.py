@@ -324,6 +324,9 @@ def write_garment(garment: Garment, out_dir: str | Path, *, force: bool = False)
     UsdGeom.ModelAPI(prim).SetExtentsHint(extent)
     root_layer.customLayerData = vt_dictionary({"fiton": {"garment": info.id}})
     data_layer.customLayerData = vt_dictionary({"fiton": {"garmentData": info.id}})
+    # the stage's units on the data layer too: a user may open it alone (Blender reads them from the layer it opens)
+    data_layer.pseudoRoot.SetInfo(UsdGeom.Tokens.upAxis, UsdGeom.Tokens.y)
+    data_layer.pseudoRoot.SetInfo(UsdGeom.Tokens.metersPerUnit, 1.0)
     del stage  # the sublayer path becomes the file's, relative to the root layer
     root_layer.subLayerPaths = [f"./{data_path.name}"]
     path = garment_asset_path(out_dir, info.id)

@@ -473,6 +473,8 @@ def write_hair_asset(strands: HairStrands, out: str | Path, *, force: bool = Fal
         check_output_file(path, **policy)
     out.parent.mkdir(parents=True, exist_ok=True)
     data = Usd.Stage.CreateInMemory(data_name)
+    UsdGeom.SetStageUpAxis(data, UsdGeom.Tokens.y)  # a user may open the data layer alone, too
+    UsdGeom.SetStageMetersPerUnit(data, 1.0)
     author_style(data, f"/{sid}", strands)
     data.GetRootLayer().customLayerData = vt_dictionary({"fiton": {"hair": sid, "step": "hairData"}})
     root = Usd.Stage.CreateInMemory(f"{sid}.usda")

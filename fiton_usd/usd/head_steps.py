@@ -32,6 +32,7 @@ from .avatar import (
     _author_geometry,
     _author_skinning,
     _set_layer_metadata,
+    author_expression_weights,
     author_skeleton,
     compact_indexed,
     step_layer_name,
@@ -123,8 +124,7 @@ def _rig(path: Path, avatar: Avatar) -> dict:
     for clip in avatar.clips.values():
         if clip.name in old:  # the body's clips keep their poses and gain the expression
             anim = UsdSkel.Animation(stage.OverridePrim(anims.AppendChild(clip.name)))
-            anim.CreateBlendShapesAttr(Vt.TokenArray(shapes))
-            anim.CreateBlendShapeWeightsAttr(Vt.FloatArray([float(avatar.expression.get(n, 0.0)) for n in shapes]))
+            author_expression_weights(anim, shapes, avatar.expression, float(clip.times[0]))
         else:
             _author_clip(stage, anims.AppendChild(clip.name), clip, joints, local, root_joint, shapes,
                          avatar.expression)

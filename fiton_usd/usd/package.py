@@ -51,7 +51,8 @@ def _selection_layer(stage_path: Path, root: str, selections: Mapping[str, str],
     source = Sdf.Layer.FindOrOpen(str(stage_path))
     layer.defaultPrim = source.defaultPrim
     layer.customLayerData = source.customLayerData  # fiton's record: the package is known as fiton's
-    for key in ("upAxis", "metersPerUnit"):
+    # the stage metadata is the root layer's: units, and the clips' time codes (Blender sets its frame range from them)
+    for key in ("upAxis", "metersPerUnit", "startTimeCode", "endTimeCode", "timeCodesPerSecond", "framesPerSecond"):
         if key in source.pseudoRoot.ListInfoKeys():
             layer.pseudoRoot.SetInfo(key, source.pseudoRoot.GetInfo(key))
     spec = Sdf.CreatePrimInLayer(layer, root)
