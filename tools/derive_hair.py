@@ -42,6 +42,7 @@ from fiton_usd import models  # noqa: E402
 from fiton_usd.constants import MAKEHUMAN_GROUND_Y, MAKEHUMAN_UNIT_IN_METRES  # noqa: E402
 from fiton_usd.hair import constants as C  # noqa: E402
 from fiton_usd.hair._surface import bind_points, carry_points  # noqa: E402
+from fiton_usd.models.mhclo import place_proxy, read_mhclo, read_obj_faces  # noqa: E402
 
 log = logging.getLogger("derive_hair")
 
@@ -72,51 +73,6 @@ VOLUME_STANDOFF_M = (0.0075, 0.017)
 CROPPED_STANDOFF_M = 0.006
 #: A style is tied when its part below the chin is narrower than this (a ponytail or braid).
 TIED_WIDTH_M = 0.12
-
-
-def parse_obj_faces(path: Path) -> np.ndarray:
-    faces = []
-    for line in path.read_text().splitlines():
-        if line.startswith("f "):
-            faces.append([int(c.split("/")[0]) - 1 for c in line.split()[1:]])
-    return np.array(faces, dtype=np.int32)
-
-
-def parse_mhclo(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
-    """``(ids (N, 3), weights (N, 3), offsets (N, 3) dm, scales {axis: (a, b, reference)})``."""
-    ids, weights, offsets, scales, in_verts = [], [], [], {}, False
-    for line in path.read_text().splitlines():
-        parts = line.split()
-        if not parts or parts[0].startswith("#"):
-            continue
-        if parts[0] in ("x_scale", "y_scale", "z_scale"):
-            scales[parts[0][0]] = (int(parts[1]), int(parts[2]), float(parts[3]))
-        elif parts[0] == "verts":
-            in_verts = True
-        elif in_verts and len(parts) == 9:
-            ids.append([int(p) for p in parts[:3]])
-            weights.append([float(p) for p in parts[3:6]])
-            offsets.append([float(p) for p in parts[6:9]])
-        elif in_verts and len(parts) == 1:
-            ids.append([int(parts[0])] * 3)
-            weights.append([1.0, 0.0, 0.0])
-            offsets.append([0.0, 0.0, 0.0])
-        elif in_verts and not parts[0].lstrip("-").isdigit():
-            continue  # a header line inside the block (bob01 has its ``material`` there)
-        elif in_verts:
-            in_verts = False
-    return np.array(ids), np.array(weights), np.array(offsets), scales
-
-
-def place_proxy(mhclo: Path, base_dm: np.ndarray) -> np.ndarray:
-    """Proxy vertices on the hm08 mesh ``base_dm (19158, 3)`` decimetres, as MakeHuman places them, in metres."""
-    ids, weights, offsets, scales = parse_mhclo(mhclo)
-    scale = np.array([np.linalg.norm(base_dm[a] - base_dm[b]) / ref for a, b, ref in
-                      (scales[axis] for axis in "xyz")])
-    placed = np.einsum("nk,nkd->nd", weights, base_dm[ids]) + offsets * scale
-    out = placed * MAKEHUMAN_UNIT_IN_METRES
-    out[:, 1] -= MAKEHUMAN_GROUND_Y * MAKEHUMAN_UNIT_IN_METRES
-    return out
 
 
 def scalp_vertices(rest: np.ndarray, head_weight: np.ndarray) -> np.ndarray:
@@ -255,8 +211,8 @@ def main(argv: list[str] | None = None) -> int:
     catalogue, shells = {}, {}
     for sid, (folder, name, kind) in ASSETS.items():
         src = args.assets / folder / name
-        points = place_proxy(src / f"{name}.mhclo", base_dm)
-        faces = parse_obj_faces(src / f"{name}.obj")
+        points = place_proxy(read_mhclo(src / f"{name}.mhclo"), base_dm)
+        faces = np.array(read_obj_faces(src / f"{name}.obj"), dtype=np.int32)
         ids, bary, offset = bind_points(points, rest, triangles)
         carried = carry_points(rest, ids, bary.astype(np.float32), offset.astype(np.float32))
         error = float(np.abs(carried - points).max())
