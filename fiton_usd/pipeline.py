@@ -34,7 +34,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["BuildRequest", "BuildResult", "build", "write_build", "DEFAULT_HEAD", "AvatarRequest", "make_avatar",
            "CompareRequest", "CompareResult", "compare", "compare_inputs", "write_compare", "read_fit_camera",
-           "HairAssetRequest", "HairAsset", "build_hair_assets"]
+           "HairAssetRequest", "HairAsset", "build_hair_assets", "DressRequest", "DressResult", "dress"]
 
 #: The head :func:`build` stitches unless told otherwise: the paper's personalised head.
 DEFAULT_HEAD = "open-head"
@@ -469,6 +469,164 @@ def make_avatar(request: AvatarRequest):
                        for sid in hair_ids}
         avatar.hair_selection = request.hair
     return avatar
+
+
+# ------------------------------------------------------------------------------------ looks
+@dataclass(frozen=True)
+class DressRequest:
+    """What :func:`dress` is asked: catalogue garments fitted to an avatar and written as a look.
+
+    Attributes:
+        avatar: the avatar's root layer (``avatars/NAME/NAME.usda``).
+        garments: catalogue garment ids, any number per slot (each slot becomes a variant set
+            holding them all plus ``none``).
+        out: the look's ``.usda`` (its fitted garments go beside it as ``NAME.fitted.usdc``).
+        default: slot → garment id (or ``none``) of the look's default outfit; other slots wear
+            :func:`~fiton_usd.garments.wardrobe.default_outfit`'s choice.
+        method: fitting method (``surface``, ``regression``, ``drape``).
+        catalog: catalogue folder (None: ``$FITON_CATALOG`` or the repository's ``catalog/``).
+        name: the look's root prim (None: the file's stem).
+        colours: garment id → linear RGB tint (e.g. read from a photo), authored in the look.
+        record: extra metadata kept in the look's ``customLayerData`` (e.g. the photo's outfit reading).
+        pose_correctives: bake per-pose corrective shapes that keep every garment outside the
+            body and the layers beneath in every clip (``garments.correctives``).
+        force: replace an output the policy would keep.
+    """
+
+    avatar: Path
+    garments: tuple[str, ...]
+    out: Path
+    default: dict | None = None
+    method: str = "surface"
+    catalog: Path | None = None
+    name: str | None = None
+    colours: dict | None = None
+    record: dict | None = None
+    pose_correctives: bool = True
+    force: bool = False
+
+
+@dataclass
+class DressResult:
+    """What :func:`dress` did: the look written, its default outfit, per-garment figures, warnings."""
+
+    look: Path
+    default: dict[str, str]
+    fitted: list = field(default_factory=list)
+    figures: dict = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+def _pose_correctives(avatar: Path, body, infos, fitted: dict) -> None:
+    """Give every fitted garment its pose correctives (``garments.correctives``), inner layers first.
+
+    Each garment is kept off the posed skin and off the corrected, posed garments it is
+    fitted over, at every key pose of the avatar's clips.
+    """
+    from .garments.collision import BodyCollider, UnionCollider
+    from .garments.correctives import corrective_shapes
+    from .garments.fit import COLLISION_CLEARANCE
+    from .garments.wardrobe import beneath, fitting_order
+    from .usd.skel import clip_key_poses
+
+    started = time.perf_counter()
+    keys = clip_key_poses(avatar)
+    skins: dict[int, BodyCollider] = {}
+    shells: dict[tuple[str, int], BodyCollider] = {}
+    posed: dict[str, list[np.ndarray]] = {}  # garment id → its corrected points in each key pose
+
+    def skin(k: int) -> BodyCollider:
+        if k not in skins:
+            skins[k] = BodyCollider(keys[k].body, body.triangles)
+        return skins[k]
+
+    def shell(gid: str, k: int) -> BodyCollider:
+        if (gid, k) not in shells:
+            shells[gid, k] = BodyCollider(posed[gid][k], fitted[gid].garment.mesh.triangles, shell=True)
+        return shells[gid, k]
+
+    for info in fitting_order(infos):
+        fit = fitted[info.id]
+        inner = [o.id for o in beneath(info, infos)]
+
+        def collider(k: int, inner=inner):
+            return UnionCollider([skin(k), *(shell(o, k) for o in inner)]) if inner else skin(k)
+
+        margin = fit.garment.fabric.thickness + COLLISION_CLEARANCE
+        fit.correctives = corrective_shapes(fit, keys, collider, margin=margin, rest_body=body.points)
+        posed[info.id] = [c.posed for c in fit.correctives]
+        fit.figures["pose_correctives"] = {
+            "keys": len(keys), "shapes": sum(bool(len(c.indices)) for c in fit.correctives),
+            "max_push_mm": round(1000 * max((c.max_push_m for c in fit.correctives), default=0.0), 2)}
+    log.info("pose correctives for %d garments over %d key poses in %.2f s", len(infos), len(keys),
+             time.perf_counter() - started)
+
+
+def dress(request: DressRequest, progress=None) -> DressResult:
+    """Fit ``request.garments`` to the avatar, each over the envelope of what it can be worn over, and write the look.
+
+    Every garment is fitted over all the garments it can be combined with beneath it
+    (:mod:`fiton_usd.garments.wardrobe`), so every combination of the look's variants
+    composes without one layer inside another. ``progress(fitted, line)`` is called after
+    each fit with the :class:`~fiton_usd.garments.FittedGarment` and a one-line summary.
+
+    Raises:
+        InputError: an unknown garment id (the message lists the catalogue's), an id given twice,
+            a default outfit naming another slot's garment, a garment the avatar's body cannot
+            wear, not an avatar, an unknown method.
+        OutputConflictError: the output policy refuses ``out``.
+    """
+    from ._atomic import check_output_file
+    from .garments.fit import METHODS, fit_garment
+    from .garments.wardrobe import beneath, default_outfit, fitting_order
+    from .usd.garment import get_garment
+    from .usd.look import check_look_path, read_body, write_look
+    from .usd.outputs import layer_kind
+
+    started = time.perf_counter()
+    if request.method not in METHODS:
+        raise InputError(f"--method {request.method!r}: choose one of {', '.join(METHODS)}")
+    ids = [str(g) for g in request.garments]
+    if not ids:
+        raise InputError("--garments: give at least one catalogue garment id, e.g. tshirt,trousers")
+    dupes = sorted({i for i in ids if ids.count(i) > 1})
+    if dupes:
+        raise InputError(f"--garments: {', '.join(dupes)} given twice")
+    avatar, out = Path(request.avatar), Path(request.out)
+    check_output_file(out, "look", force=request.force, inputs=[avatar], recognise=layer_kind)  # before any work
+    check_look_path(out)
+    body = read_body(avatar)  # not an avatar: refused before any garment is fitted
+    loaded = {gid: get_garment(gid, request.catalog) for gid in ids}
+    infos = [loaded[g][0].info for g in ids]
+    for info in infos:
+        if info.slot == "feet" and body.model != "open-body":
+            raise InputError(f"garment {info.id!r} (slot feet) is bound to open-body's feet; this avatar's body "
+                             f"is {body.model!r}: leave the shoes out")
+    default = default_outfit(infos, request.default)
+    fitted: dict[str, object] = {}
+    warnings: list[str] = []
+    for info in fitting_order(infos):
+        under = [fitted[o.id] for o in beneath(info, infos)]
+        fit = fit_garment(loaded[info.id][0], body, method=request.method, under=under)
+        fitted[info.id] = fit
+        warnings += [f"{info.id}: {w}" for w in fit.figures.get("warnings", [])]
+        if progress is not None:
+            inside = fit.figures.get("inside_share", float("nan"))
+            over = ", ".join(o.id for o in beneath(info, infos)) or "the body"
+            progress(fit, f"{info.id:12s} slot {info.slot:6s} layer {info.layer}  {fit.method:8s} "
+                          f"{len(fit.points):6d} points  over {over}  {fit.figures.get('seconds', 0.0):.2f} s  "
+                          f"{100 * inside:.2f} % inside")
+    if request.pose_correctives:
+        _pose_correctives(avatar, body, infos, fitted)
+    for w in warnings:
+        log.warning("%s", w)
+    ordered = [fitted[g] for g in ids]
+    path = write_look(avatar, ordered, out, name=request.name, assets={g: p for g, (_, p) in loaded.items()},
+                      default=default, colours=request.colours, record=request.record, force=request.force)
+    figures = {gid: {k: v for k, v in f.figures.items() if k != "warnings"} for gid, f in fitted.items()}
+    return DressResult(look=path, default=default, fitted=ordered, figures=figures, warnings=warnings,
+                       seconds=time.perf_counter() - started)
 
 
 # ------------------------------------------------------------------------------------ hair catalogue assets

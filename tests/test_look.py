@@ -232,6 +232,7 @@ def fake_fit(monkeypatch):
     module = types.ModuleType("fiton_usd.garments.fit")
     module.fit_garment = synthetic_fit
     module.METHODS = ("surface", "regression", "drape")
+    module.COLLISION_CLEARANCE = 0.002
     monkeypatch.setitem(sys.modules, "fiton_usd.garments.fit", module)
 
 
@@ -242,7 +243,8 @@ def test_fiton_dress_fits_inner_layers_first_and_writes_the_look(dressed, tmp_pa
     assert main(argv) == 0
     text = capsys.readouterr().out
     lines = [line.split()[0] for line in text.splitlines()]
-    assert lines[:3] == ["trousers", "tshirt", "jacket"] and "under 2" in text  # shirt over trousers, jacket over both
+    # the shirt over the trousers, the jacket over both
+    assert lines[:3] == ["trousers", "tshirt", "jacket"] and "over tshirt, trousers" in text
     stage = Usd.Stage.Open(str(out))
     assert look_variants(stage) == {"outer": ["none", "jacket"], "top": ["none", "tshirt"],
                                     "bottom": ["none", "trousers"]}
@@ -252,7 +254,7 @@ def test_fiton_dress_fits_inner_layers_first_and_writes_the_look(dressed, tmp_pa
 
 @pytest.mark.parametrize(("garments", "method", "message"), [
     ("tshirt,cape", "surface", "no garment 'cape'.*garments there: dress, jacket, trousers, tshirt, vest"),
-    ("tshirt,vest", "surface", "'tshirt' and 'vest' both fill slot 'top'"),
+    ("tshirt,vest,tshirt", "surface", "tshirt given twice"),
     ("tshirt", "magic", "--method 'magic': choose one of surface, regression, drape"),
 ])
 def test_fiton_dress_refuses_bad_input_with_exit_2(dressed, tmp_path, fake_fit, capsys, garments, method, message):
@@ -263,6 +265,32 @@ def test_fiton_dress_refuses_bad_input_with_exit_2(dressed, tmp_path, fake_fit, 
     err = capsys.readouterr().err
     assert __import__("re").search(message, err), err
     assert not out.exists()
+
+
+def test_a_wardrobe_holds_every_garment_of_a_slot_as_a_variant_with_a_default_outfit(dressed, tmp_path, fake_fit,
+                                                                                       capsys):
+    out = tmp_path / "looks" / "All.usda"
+    argv = ["dress", str(dressed["avatar"]), "--garments", "tshirt,vest,trousers,dress,jacket", "--out", str(out),
+            "--catalog", str(dressed["base"] / "catalog")]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "jacket" in text and "over tshirt, vest, trousers, dress" in text  # the envelope of every inner option
+    stage = Usd.Stage.Open(str(out))
+    assert look_variants(stage) == {"full": ["none", "dress"], "outer": ["none", "jacket"],
+                                    "top": ["none", "tshirt", "vest"], "bottom": ["none", "trousers"]}
+    record = dict(stage.GetRootLayer().customLayerData)["fiton"]
+    # a dress would hide the top and bottom given: the default outfit leaves it off
+    assert dict(record["default"]) == {"top": "tshirt", "bottom": "trousers", "full": "none", "outer": "jacket"}
+    root = stage.GetDefaultPrim()
+    assert {s: root.GetVariantSet(s).GetVariantSelection() for s in record["default"]} == dict(record["default"])
+    argv[-3:-2] = [str(tmp_path / "looks" / "Party.usda")]
+    assert main([*argv, "--default", "full=dress"]) == 0
+    party_stage = Usd.Stage.Open(str(tmp_path / "looks" / "Party.usda"))
+    party = dict(party_stage.GetRootLayer().customLayerData)["fiton"]
+    assert dict(party["default"]) == {"top": "none", "bottom": "none", "full": "dress", "outer": "jacket"}
+    capsys.readouterr()
+    assert main([*argv, "--default", "top=dress", "--force"]) == 2
+    assert "'dress' is not a top garment of the look; choose one of tshirt, vest, none" in capsys.readouterr().err
 
 
 def test_fiton_inspect_switches_variants_in_the_session_layer(dressed, capsys):

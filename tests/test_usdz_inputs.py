@@ -77,7 +77,9 @@ def test_a_look_references_the_usdz_it_dresses(avatar, look):
     look_path, _ = look
     layer = Sdf.Layer.FindOrOpen(str(look_path))
     root = layer.GetPrimAtPath(layer.defaultPrim)
-    (reference,) = root.referenceList.GetAddedOrExplicitItems()
+    # the avatar, and the fitted layer's pose-corrective weights for its clips
+    references = [r for r in root.referenceList.GetAddedOrExplicitItems() if not r.assetPath.endswith(".fitted.usdc")]
+    (reference,) = references
     assert (look_path.parent / reference.assetPath).resolve() == usdz.resolve()
 
 

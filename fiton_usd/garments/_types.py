@@ -19,13 +19,15 @@ import numpy as np
 __all__ = ["CATEGORIES", "SLOTS", "Fabric", "GarmentInfo", "ClothMesh", "DrapeCorrection", "Garment",
            "FittedGarment", "BodySurface"]
 
-#: DeepFashion2's 13 clothing categories.
+#: DeepFashion2's 13 clothing categories, and ``shoes`` (DeepFashion2 has no footwear).
 CATEGORIES = (
     "short_sleeve_top", "long_sleeve_top", "short_sleeve_outwear", "long_sleeve_outwear", "vest", "sling",
     "shorts", "trousers", "skirt", "short_sleeve_dress", "long_sleeve_dress", "vest_dress", "sling_dress",
+    "shoes",
 )
-#: Garment slots of a look, each a variant set; a ``full`` garment excludes ``top`` and ``bottom``.
-SLOTS = ("top", "bottom", "full", "outer")
+#: Garment slots of a look, each a variant set; a ``full`` garment excludes ``top`` and ``bottom``;
+#: ``feet`` holds shoes, whose soles stand the avatar on the floor.
+SLOTS = ("top", "bottom", "full", "outer", "feet")
 
 
 @dataclass(frozen=True)
@@ -206,6 +208,9 @@ class FittedGarment:
         joint_names: the avatar's joint names the indices refer to.
         method: ``regression``, ``surface`` or ``drape``.
         figures: what the fit reports (seconds, vertices inside the body, …).
+        correctives: pose corrective shapes (:class:`~fiton_usd.garments.correctives.PoseCorrective`),
+            one per key pose of the avatar's clips, that keep the skinned garment outside the body
+            and the layers beneath (empty: none were made).
     """
 
     garment: Garment
@@ -215,6 +220,7 @@ class FittedGarment:
     joint_names: tuple[str, ...]
     method: str
     figures: dict = field(default_factory=dict)
+    correctives: list = field(default_factory=list)
 
 
 @dataclass

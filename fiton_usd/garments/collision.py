@@ -23,10 +23,12 @@ from ..errors import InputError, ShapeError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["BodyCollider", "closest_points_on_triangles", "push_out"]
+__all__ = ["BodyCollider", "UnionCollider", "closest_points_on_triangles", "push_out"]
 
 #: Below this distance (metres) the direction to the closest point is noise: the interpolated normal is used.
 _DIRECTION_EPSILON = 1e-9
+#: A barycentric coordinate at most this puts the closest point on the opposite edge (a shell's open edge test).
+_EDGE_BARY = 1e-9
 
 
 def closest_points_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray,
@@ -94,12 +96,14 @@ class BodyCollider:
         vertices: ``(N, 3) float64`` metres.
         triangles: ``(M, 3) int64``, counter-clockwise seen from outside.
         candidates: how many nearest triangles (by centroid) are tested exactly per query.
+        shell: an open surface (a garment): a point whose closest point lies on an open edge
+            (a hem, a cuff) is outside it, so only what lies under the cloth counts as inside.
 
     Raises:
         ShapeError: on mis-shaped arrays; InputError: on triangle ids out of range.
     """
 
-    def __init__(self, vertices: np.ndarray, triangles: np.ndarray, *, candidates: int = 4):
+    def __init__(self, vertices: np.ndarray, triangles: np.ndarray, *, candidates: int = 4, shell: bool = False):
         triangles = np.asarray(triangles, dtype=np.int64)
         if triangles.ndim != 2 or triangles.shape[1] != 3 or len(triangles) == 0:
             raise ShapeError(f"triangles must have shape (M, 3) with M > 0, got {triangles.shape}; split quads first")
@@ -107,6 +111,17 @@ class BodyCollider:
             raise InputError(f"candidates must be at least 1, got {candidates!r}")
         self.triangles = triangles
         self.candidates = int(candidates)
+        self.shell = bool(shell)
+        if self.shell:  # a garment: its open edges (hems, cuffs, neckline) bound what is "inside" it
+            # per triangle and corner k: the edge opposite corner k (bary[k] == 0 on it), as one integer
+            opposite = np.sort(triangles[:, [[1, 2], [2, 0], [0, 1]]], axis=2)
+            n = int(triangles.max()) + 1
+            keys = opposite[..., 0] * n + opposite[..., 1]  # (M, 3)
+            unique, count = np.unique(keys, return_counts=True)
+            open_keys = unique[count == 1]
+            self._open_edge = np.isin(keys, open_keys)
+            self._open_vertex = np.zeros(n, dtype=bool)
+            self._open_vertex[np.concatenate([open_keys // n, open_keys % n])] = True
         self.update(vertices)
 
     def update(self, vertices: np.ndarray) -> None:
@@ -161,6 +176,11 @@ class BodyCollider:
         smooth = np.einsum("nk,nki->ni", bary, self.vertex_normals[self.triangles[face]])
         offset = points - closest
         sign = np.where(np.einsum("ni,ni->n", offset, smooth) < 0, -1.0, 1.0)
+        if self.shell:  # past an open edge of a garment is outside it, whatever the normal there says
+            on_edge = np.any((bary <= _EDGE_BARY) & self._open_edge[face], axis=1)
+            corner = self.triangles[face][np.arange(len(face)), np.argmax(bary, axis=1)]
+            on_vertex = (np.sort(bary, axis=1)[:, 1] <= _EDGE_BARY) & self._open_vertex[corner]
+            sign = np.where(on_edge | on_vertex, 1.0, sign)
         length = np.sqrt(dist2[rows, best])
         far = length > _DIRECTION_EPSILON
         normal = np.where(far[:, None], sign[:, None] * offset / np.where(far, length, 1.0)[:, None], smooth)
@@ -168,12 +188,62 @@ class BodyCollider:
         return sign * length, normal, closest
 
 
-def push_out(points: np.ndarray, collider: BodyCollider, margin: float) -> np.ndarray:
+class UnionCollider:
+    """Several closed-ish surfaces as one solid: the body and the garment layers over it.
+
+    The signed distance of a union of solids is the smallest of theirs: a point is inside
+    the union when it is inside any layer, and outside it is as far as the nearest layer. One
+    :class:`BodyCollider` of all the triangles together instead takes the side of whichever
+    triangle is nearest, so a point just outside a t-shirt but under a long sleeve's looser
+    fold would count as outside. Same interface as :class:`BodyCollider` (no ``update``).
+
+    Args:
+        layers: the colliders, e.g. ``[body, tshirt, trousers]``; the first (the body) is asked
+            about every point, each other layer only about the points within ``reach`` metres of
+            its bounding box (farther ones are outside it and farther than from the body).
+        reach: metres, see ``layers``.
+
+    Raises:
+        InputError: no layers.
+    """
+
+    def __init__(self, layers, *, reach: float = 0.05):
+        self.layers = list(layers)
+        self.reach = float(reach)
+        if not self.layers:
+            raise InputError("a union collider needs at least one layer")
+
+    def near(self, points: np.ndarray, radius: float) -> np.ndarray:
+        """``(n,) bool``: points within any layer's grown bounding box (see :meth:`BodyCollider.near`)."""
+        return np.logical_or.reduce([layer.near(points, radius) for layer in self.layers])
+
+    def signed_distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The union's signed distance: per point the smallest of the layers', with that layer's normal and point."""
+        best = self.layers[0].signed_distance(points)
+        distance, normal, closest = (np.array(a) for a in best)
+        for layer in self.layers[1:]:
+            # a layer whose box, grown by ``reach``, misses a point cannot beat the first layer there
+            near = np.flatnonzero(layer.near(points, self.reach))
+            d, n, c = layer.signed_distance(points[near])
+            take = d < distance[near]
+            rows = near[take]
+            distance[rows], normal[rows], closest[rows] = d[take], n[take], c[take]
+        return distance, normal, closest
+
+
+#: Passes of :func:`push_out` over a union: a point pushed out of one layer may lie in another's margin.
+_UNION_PASSES = 3
+
+
+def push_out(points: np.ndarray, collider: BodyCollider | UnionCollider, margin: float) -> np.ndarray:
     """Move points closer than ``margin`` to the body (or inside it) out to ``margin`` along the normal.
+
+    Over a :class:`UnionCollider` the push is repeated (up to three passes) for the points it
+    left within ``margin`` of another layer.
 
     Args:
         points: ``(n, 3) float64`` metres (not modified).
-        collider: the body.
+        collider: the body, or the body and layers over it.
         margin: metres, ≥ 0.
 
     Returns:
@@ -181,7 +251,13 @@ def push_out(points: np.ndarray, collider: BodyCollider, margin: float) -> np.nd
     """
     if not margin >= 0:
         raise InputError(f"margin must be >= 0 metres, got {margin!r}")
-    points = np.asarray(points, dtype=np.float64)
-    distance, normal, _ = collider.signed_distance(points)
-    depth = np.maximum(margin - distance, 0.0)
-    return points + depth[:, None] * normal
+    points = np.array(points, dtype=np.float64)
+    todo = np.arange(len(points))
+    for _ in range(_UNION_PASSES if isinstance(collider, UnionCollider) else 1):
+        distance, normal, _ = collider.signed_distance(points[todo])
+        depth = np.maximum(margin - distance, 0.0)
+        points[todo] += depth[:, None] * normal
+        todo = todo[depth > 0]
+        if not len(todo):
+            break
+    return points

@@ -56,7 +56,7 @@ __all__ = ["read_body", "write_look", "fitted_layer_path", "LOOK_SLOTS", "NO_GAR
            "push_out_posed_garments"]
 
 #: Variant sets of a look, strongest first: ``full`` must beat ``top`` and ``bottom``.
-LOOK_SLOTS = ("full", "outer", "top", "bottom")
+LOOK_SLOTS = ("full", "outer", "top", "bottom", "feet")
 #: The variant of each slot that wears nothing.
 NO_GARMENT = "none"
 #: Slots a ``full`` garment deactivates.
@@ -64,6 +64,8 @@ _EXCLUDED_BY_FULL = ("top", "bottom")
 #: The fitted-garment layer: ``NAME`` + this, and the ``step`` its customLayerData records.
 _FITTED_SUFFIX = ".fitted.usdc"
 _FITTED_STEP = "lookFitted"
+#: The prim of the fitted layer that holds the clips' pose-corrective weights (referenced by the look's root).
+_POSE_WEIGHTS = "PoseCorrectiveWeights"
 
 if set(LOOK_SLOTS) != set(SLOTS):  # pragma: no cover - a guard against the two lists drifting apart
     raise RuntimeError(f"LOOK_SLOTS {LOOK_SLOTS} and garments.SLOTS {SLOTS} disagree")
@@ -97,6 +99,20 @@ def _skin_mesh(body: Usd.Prim) -> Usd.Prim | None:
             if n > size:
                 best, size = prim, n
     return best
+
+
+def skin_mesh_path(stage: Usd.Stage) -> str:
+    """The prim path of the avatar's skin mesh (the one :func:`read_body` reads), on an avatar or look stage.
+
+    Raises:
+        InputError: no ``Character/Body`` skin.
+    """
+    root = stage.GetDefaultPrim()
+    body = root.GetPrimAtPath("Character/Body") if root else None
+    skin = _skin_mesh(body) if body else None
+    if skin is None:
+        raise InputError(f"{stage.GetRootLayer().identifier}: no skin mesh under <Character/Body>")
+    return str(skin.GetPath())
 
 
 def read_body(avatar_path: str | Path) -> BodySurface:
@@ -227,7 +243,59 @@ def _author_fitted_cloth(cloth: Sdf.PrimSpec, fitted: FittedGarment, skeleton_jo
     _attr(cloth, "primvars:skel:jointWeights", Sdf.ValueTypeNames.FloatArray,
           Vt.FloatArray.FromNumpy(weights.ravel()), interpolation=UsdGeom.Tokens.vertex, elementSize=k)
     _attr(cloth, "primvars:skel:geomBindTransform", Sdf.ValueTypeNames.Matrix4d, Gf.Matrix4d(1.0))
-    return {"points": int(n_points), "joints": len(used), "influences": int(k), "method": fitted.method}
+    shapes = [c for c in fitted.correctives if len(c.indices)]
+    if shapes:  # pose correctives: a BlendShape per key pose, driven by the clips' weights
+        _attr(cloth, "skel:blendShapes", Sdf.ValueTypeNames.TokenArray,
+              Vt.TokenArray([c.key.name for c in shapes]), uniform=True)
+        targets = Sdf.RelationshipSpec(cloth, "skel:blendShapeTargets", custom=False)
+        for c in shapes:
+            shape = Sdf.PrimSpec(cloth, c.key.name, Sdf.SpecifierDef, "BlendShape")
+            _attr(shape, "offsets", Sdf.ValueTypeNames.Vector3fArray, Vt.Vec3fArray.FromNumpy(c.offsets),
+                  uniform=True)
+            _attr(shape, "pointIndices", Sdf.ValueTypeNames.IntArray, Vt.IntArray.FromNumpy(c.indices), uniform=True)
+            targets.targetPathList.Append(shape.path)
+    return {"points": int(n_points), "joints": len(used), "influences": int(k), "method": fitted.method,
+            "pose_correctives": len(shapes),
+            "max_pose_push_mm": round(1000 * max((c.max_push_m for c in shapes), default=0.0), 2)}
+
+
+def _author_corrective_weights(layer: Sdf.Layer, root: Sdf.PrimSpec, avatar: Usd.Stage, keys: list) -> int:
+    """Drive the pose correctives: each clip's SkelAnimation gains a channel per key, 1 at its key, 0 at the others.
+
+    The avatar's channels (the face's blend shapes) keep their names, order and weights; the
+    look's overs append the keys' channels and author the weights at every key frame and every
+    frame the avatar's weights were sampled at (USD interpolates them linearly between).
+    Returns the number of channels added.
+    """
+    by_clip: dict[str, list] = {}
+    for key in keys:
+        by_clip.setdefault(key.clip, []).append(key)
+    animations = avatar.GetDefaultPrim().GetPrimAtPath("Character/Animations")
+    added = 0
+    for clip, clip_keys in by_clip.items():
+        anim = animations.GetChild(clip) if animations else None
+        if not anim or not anim.IsA(UsdSkel.Animation):
+            raise InputError(f"the avatar has no SkelAnimation <Character/Animations/{clip}> for clip {clip!r}")
+        skel_anim = UsdSkel.Animation(anim)
+        names = list(skel_anim.GetBlendShapesAttr().Get() or [])
+        weights_attr = skel_anim.GetBlendShapeWeightsAttr()
+        own_times = list(weights_attr.GetTimeSamples())
+        base = np.asarray(weights_attr.Get() if weights_attr.HasValue() else [0.0] * len(names), dtype=np.float32)
+        spec = _child(_child(_child(root, "Character"), "Animations"), clip)
+        _attr(spec, "blendShapes", Sdf.ValueTypeNames.TokenArray,
+              Vt.TokenArray(names + [k.name for k in clip_keys]), uniform=True)
+        attr = Sdf.AttributeSpec(spec, "blendShapeWeights", Sdf.ValueTypeNames.FloatArray)
+        held = [k for k in clip_keys if k.time is None]
+        if held:  # a clip without samples holds one pose: its corrective always on
+            attr.default = Vt.FloatArray.FromNumpy(np.concatenate([base, np.ones(len(clip_keys), np.float32)]))
+        else:
+            key_times = np.array([k.time for k in clip_keys], dtype=np.float64)
+            for t in sorted(set(own_times) | set(key_times.tolist())):
+                own = np.asarray(weights_attr.Get(t) if own_times else base, dtype=np.float32)
+                hat = np.array([np.interp(t, key_times, row) for row in np.eye(len(key_times))], dtype=np.float32)
+                layer.SetTimeSample(attr.path, t, Vt.FloatArray.FromNumpy(np.concatenate([own, hat])))
+        added += len(clip_keys)
+    return added
 
 
 def _by_slot(fitted) -> dict[str, list[FittedGarment]]:
@@ -296,7 +364,8 @@ def check_look_path(out_path: str | Path) -> Path:
 def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarment]] | Iterable[FittedGarment],
                out_path: str | Path, *, name: str | None = None,
                assets: Mapping[str, str | Path] | None = None, catalog: str | Path | None = None,
-               force: bool = False) -> Path:
+               default: Mapping[str, str] | None = None, colours: Mapping[str, Iterable[float]] | None = None,
+               record: Mapping | None = None, force: bool = False) -> Path:
     """Write the look stage ``out_path`` (see the module docstring) and return it.
 
     Args:
@@ -306,6 +375,12 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
         name: root prim name (default: the file's stem).
         assets: garment id → catalogue asset file; ids not given are looked up in ``catalog``
             (see :func:`~fiton_usd.usd.garment.catalog_dir`).
+        default: slot → garment id (or ``none``): the selections authored on the root and named
+            in the look's metadata (``customLayerData.fiton.default``); slots not given wear
+            their first garment.
+        colours: garment id → linear RGB: the fabric's ``diffuseColor``, authored in the
+            garment's variant (a tint read from a photo).
+        record: more metadata for ``customLayerData.fiton`` (e.g. ``outfit``, the photo's reading).
         force: replace whatever is at ``out_path`` (by the output policy of
             :mod:`fiton_usd._atomic`, a look fiton wrote is replaced without it).
 
@@ -361,6 +436,15 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
     root.referenceList.Prepend(Sdf.Reference(_relative(avatar_path, out_dir)))
     figures: dict = {}
     slots = [s for s in LOOK_SLOTS if groups.get(s)]
+    selection = {s: groups[s][0].garment.info.id for s in slots} | dict(default or {})
+    colours = {k: tuple(float(v) for v in c) for k, c in (colours or {}).items()}
+    for slot, gid in selection.items():
+        if slot not in slots or (gid != NO_GARMENT and gid not in [f.garment.info.id for f in groups[slot]]):
+            raise InputError(f"default {slot}={gid}: the look's {slot!r} variants are "
+                             f"{', '.join([NO_GARMENT, *(f.garment.info.id for f in groups.get(slot, []))])}")
+    for gid, c in colours.items():
+        if len(c) != 3 or not all(0.0 <= v <= 1.0 for v in c):
+            raise InputError(f"colour of {gid!r}: {c} is not linear RGB, three values in [0, 1]")
     root.SetInfo("variantSetNames", Sdf.StringListOp.Create(prependedItems=slots))
     for slot in slots:
         vset = Sdf.VariantSetSpec(root, slot)
@@ -381,18 +465,51 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
             garment.referenceList.prependedItems = [Sdf.Reference(f"./{fitted_path.name}", held.path),
                                                     Sdf.Reference(_relative(asset_files[gid], out_dir))]
             figures[gid] = {"slot": slot, **_author_fitted_cloth(_child(held, "Cloth"), f, skeleton_joints)}
-        root.variantSelections[slot] = groups[slot][0].garment.info.id
+            if gid in colours:
+                _author_tint(garment, colours[gid])
+                figures[gid]["colour"] = [round(float(v), 4) for v in colours[gid]]
+            lift = float(f.figures.get("floor_lift_m", 0.0) or 0.0)
+            if lift > 0:  # shoes: their soles, not the bare feet, stand on the floor
+                _author_lift(_child(variant, "Character"), lift)
+                figures[gid]["floor_lift_m"] = round(lift, 5)
+        root.variantSelections[slot] = selection[slot]
+    keys = [c.key for items in groups.values() for f in items for c in f.correctives]
+    keys = list({k.name: k for k in keys}.values())
+    channels = 0
+    if keys:  # the clips' weights are many time samples: crate data, referenced onto the root
+        weights = Sdf.PrimSpec(fitted_layer, _POSE_WEIGHTS, Sdf.SpecifierOver)
+        channels = _author_corrective_weights(fitted_layer, weights, avatar, keys)
+        root.referenceList.Prepend(Sdf.Reference(f"./{fitted_path.name}", weights.path))
     from .avatar import vt_dictionary
 
-    layer.customLayerData = vt_dictionary({"fiton": {"step": "look", "avatar": _relative(avatar_path, out_dir),
+    layer.customLayerData = vt_dictionary({"fiton": {**dict(record or {}), "step": "look",
+                                                     "avatar": _relative(avatar_path, out_dir),
+                                                     "default": {s: selection[s] for s in slots},
+                                                     "poseCorrectiveChannels": channels,
                                                      "garments": figures}})
     fitted_layer.customLayerData = vt_dictionary({"fiton": {"step": _FITTED_STEP, "look": out_path.name}})
+    for meta_layer in (fitted_layer,):  # Blender and other clients read units from whichever layer they open
+        meta_layer.pseudoRoot.SetInfo("upAxis", UsdGeom.Tokens.y)
+        meta_layer.pseudoRoot.SetInfo("metersPerUnit", 1.0)
     with usd_write_errors(fitted_path), atomic_path(fitted_path) as tmp:
         if not fitted_layer.Export(str(tmp)):
             raise RunFailedError(f"USD could not write {str(fitted_path)!r}; nothing was replaced")
     atomic_write_text(out_path, layer.ExportToString(), **policy)
     log.info("wrote look %s with %d garments to %s", name, len(figures), out_path)
     return out_path
+
+
+def _author_tint(garment: Sdf.PrimSpec, colour: tuple[float, float, float]) -> None:
+    """Over the garment asset's fabric shader: ``diffuseColor`` = ``colour`` (linear RGB)."""
+    shader = _child(_child(_child(garment, "Looks"), "Fabric"), "PreviewSurface")
+    _attr(shader, "inputs:diffuseColor", Sdf.ValueTypeNames.Color3f, Gf.Vec3f(*colour))
+
+
+def _author_lift(character: Sdf.PrimSpec, lift: float) -> None:
+    """Raise the avatar's ``Character`` by ``lift`` metres (its shoes' soles on the floor, not its feet)."""
+    _attr(character, "xformOp:translate:floorLift", Sdf.ValueTypeNames.Double3, Gf.Vec3d(0.0, lift, 0.0))
+    _attr(character, "xformOpOrder", Sdf.ValueTypeNames.TokenArray, Vt.TokenArray(["xformOp:translate:floorLift"]),
+          uniform=True)
 
 
 def _garment_layer(prim) -> int | None:

@@ -17,7 +17,7 @@ from ..errors import InputError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["skinned_points", "skel_roots"]
+__all__ = ["skinned_points", "skel_roots", "clip_key_poses"]
 
 
 def skel_roots(stage: Usd.Stage) -> list[Usd.Prim]:
@@ -91,4 +91,59 @@ def skinned_points(stage: Usd.Stage, time: float | Usd.TimeCode | None = None, *
             pts = UsdGeom.PointBased(prim).GetPointsAttr().Get(time)
             if pts is not None:
                 out[str(prim.GetPath())] = _apply(_world(prim, time), np.asarray(pts, dtype=np.float64))
+    return out
+
+
+def clip_key_poses(avatar_path, skin_path: str | None = None, *, step: int | None = None,
+                   skip: tuple[str, ...] = ("rest",)):
+    """The key poses of every clip of an avatar, as UsdSkel computes them (for pose correctives).
+
+    Args:
+        avatar_path: the avatar's root layer.
+        skin_path: the skin mesh whose posed points each key holds (default: the one
+            :func:`fiton_usd.usd.look.read_body` reads).
+        step: frames between keys (default :data:`fiton_usd.garments.correctives.KEY_STEP_FRAMES`).
+        skip: clips left out (``rest`` is the bind pose the garments were fitted in).
+
+    Returns:
+        ``[KeyPose]`` (:class:`fiton_usd.garments.correctives.KeyPose`): per clip of the
+        ``clip`` variant set, its key frames (``key_frames`` of its joint rotations' time
+        samples; one pose, time None, for a clip without samples), with the skinning
+        transforms in skeleton order and the skin's points in skeleton space.
+
+    Raises:
+        InputError: not an avatar (no ``clip`` variant set, no skeleton).
+    """
+    from ..garments.correctives import KEY_STEP_FRAMES, KeyPose, key_frames
+    from .look import skin_mesh_path
+    from .validate import open_stage
+
+    stage = open_stage(avatar_path)
+    root = stage.GetDefaultPrim()
+    if not root or not root.GetVariantSets().HasVariantSet("clip"):
+        raise InputError(f"{str(avatar_path)!r} has no clip variant set: it is not an avatar")
+    skin_path = skin_path or skin_mesh_path(stage)
+    clip_set = root.GetVariantSets().GetVariantSet("clip")
+    clips = [c for c in clip_set.GetVariantNames() if c not in skip]
+    out = []
+    for clip in clips:
+        with Usd.EditContext(stage, stage.GetSessionLayer()):  # one stage: the clip switched in its session layer
+            clip_set.SetVariantSelection(clip)
+        cache = UsdSkel.Cache()
+        skel_root = UsdSkel.Root(stage.GetPrimAtPath(skin_path).GetParent())
+        while skel_root.GetPrim() and not skel_root.GetPrim().IsA(UsdSkel.Root):
+            skel_root = UsdSkel.Root(skel_root.GetPrim().GetParent())
+        cache.Populate(skel_root, Usd.PrimDefaultPredicate)
+        bindings = cache.ComputeSkelBindings(skel_root, Usd.PrimDefaultPredicate)
+        if not bindings:
+            raise InputError(f"{str(avatar_path)!r}: <{skel_root.GetPath()}> binds no skeleton")
+        query = cache.GetSkelQuery(bindings[0].GetSkeleton())
+        anim = query.GetAnimQuery()
+        times = list(anim.GetJointTransformTimeSamples()) if anim else []
+        skel_world = np.linalg.inv(_world(bindings[0].GetSkeleton().GetPrim(), Usd.TimeCode.Default()))
+        for t in key_frames(times, step or KEY_STEP_FRAMES):
+            code = Usd.TimeCode.Default() if t is None else Usd.TimeCode(t)
+            transforms = np.array([np.array(m) for m in query.ComputeSkinningTransforms(code)], dtype=np.float64)
+            body = _apply(skel_world, skinned_points(stage, code)[skin_path])
+            out.append(KeyPose(clip=clip, time=t, transforms=np.transpose(transforms, (0, 2, 1)), body=body))
     return out

@@ -1,0 +1,229 @@
+"""A wardrobe look on the composed stage, as plain UsdSkel skins it: every combination clean, shoes on the floor.
+
+An avatar of a non-default body with a stitched head (``fiton avatar --shape … --head open-head``)
+is dressed in the whole catalogue (``pipeline.dress``: every garment, shoes included, one variant
+set per slot) and the look is opened again. In the rest pose and in every frame of ``arms_raise``
+each garment mesh is skinned by UsdSkel (``usd.skel.skinned_points``) and measured:
+
+* **inside the body**: the share of a garment's vertices more than 1 mm inside the skinned skin
+  (signed distance to the skin, side from its interpolated vertex normal);
+* **inside the layer beneath**: for each outer garment and each inner garment it can be worn
+  over (``garments.wardrobe``), the share of the outer's vertices more than 1 mm inside the
+  inner one, counted where the inner garment lies beneath (closest point within
+  ``BENEATH_M`` and not on its open boundary: past a t-shirt's sleeve hem a jacket's sleeve is
+  over the arm, not over the t-shirt);
+* **soles**: the lowest shoe vertex's height above y = 0, mm.
+
+A garment's skinned points do not depend on what the other slots select (each is one mesh with
+its own binding), so every garment is skinned once per frame and each combination of the look's
+variants (``garments.wardrobe.combinations``) takes the worst of its garments and pairs; two
+combinations are also composed whole and skinned, to check that this holds.
+
+Figures (issue 14): every combination ≤ 0.5 % of garment vertices > 1 mm inside the body and
+≤ 0.5 % of outer-layer vertices > 1 mm inside the inner garment beneath, at rest and in every
+frame of ``arms_raise``; soles within 5 mm of the floor. Exit 0: met; 1: missed; 2: usage.
+
+    .venv/bin/python tools/eval_wardrobe.py [--shape 0.6,0.8,-0.4] [--frame-step 1] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: A garment vertex deeper than this inside the skin or the layer beneath counts (issue 14: 1 mm).
+INSIDE_DEPTH_M = 1e-3
+#: Share of a mesh's vertices allowed that deep (issue 14: 0.5 %).
+INSIDE_SHARE = 0.005
+#: Soles within this of the floor (issue 14: 5 mm).
+SOLE_TOLERANCE_M = 5e-3
+#: An inner garment lies beneath an outer vertex when its closest point is this near (farther, the
+#: outer vertex is over skin or another garment: a sleeve past a t-shirt's hem).
+BENEATH_M = 0.03
+#: The default body: tall, broad, not the template's.
+SHAPE = "0.6,0.8,-0.4"
+#: The head identity of the demo's Kai.
+IDENTITY = "1,-0.5,0.5"
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--shape", default=SHAPE, help="the avatar's shape coefficients (σ)")
+    p.add_argument("--garments", default="all", help="comma-separated garment ids, or all (the catalogue's)")
+    p.add_argument("--frame-step", type=int, default=1, help="measure every n-th frame of arms_raise")
+    p.add_argument("--keep", help="write the avatar and look here (default: a temporary folder)")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    return p.parse_args(argv)
+
+
+def _triangles(mesh) -> np.ndarray:
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get())
+    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get())
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    out = []
+    for k in np.unique(counts):
+        faces = indices[starts[counts == k][:, None] + np.arange(k)]
+        out += [faces[:, [0, t, t + 1]] for t in range(1, k - 1)]
+    return np.concatenate(out).astype(np.int64)
+
+
+def inside_share(points: np.ndarray, surface: np.ndarray, triangles: np.ndarray, *, shell: bool = False) -> float:
+    """Share of ``points`` more than :data:`INSIDE_DEPTH_M` inside the surface.
+
+    ``shell``: the surface is a garment; only where it lies beneath counts (within
+    :data:`BENEATH_M`, and not past its open edges: ``BodyCollider(shell=True)``).
+    """
+    from fiton_usd.garments.collision import BodyCollider
+
+    distance = BodyCollider(surface, triangles, shell=shell).signed_distance(points)[0]
+    deep = distance < -INSIDE_DEPTH_M
+    if shell:
+        deep &= distance > -BENEATH_M
+    return float(np.mean(deep))
+
+
+def rounds(variants: dict[str, list[str]]) -> list[dict[str, str]]:
+    """Selections that between them show every garment once (a dress on its own: it hides top and bottom)."""
+    plain = {s: [v for v in names if v != "none"] for s, names in variants.items()}
+    count = max([len(v) for s, v in plain.items() if s != "full"] or [0])
+    out = [{s: (v[r] if r < len(v) else "none") if s != "full" else "none" for s, v in plain.items()}
+           for r in range(count)]
+    out += [{**{s: "none" for s in plain}, "full": gid} for gid in plain.get("full", [])]
+    return out
+
+
+def measure(look: Path, frame_step: int = 1) -> dict:
+    """The figures of the look at ``look`` (see the module docstring)."""
+    from pxr import Usd, UsdGeom
+
+    from fiton_usd.garments.wardrobe import beneath, combinations
+    from fiton_usd.usd.garment import list_garments
+    from fiton_usd.usd.look import look_variants
+    from fiton_usd.usd.skel import skinned_points
+    from fiton_usd.usd.stage import open_stage, prepare_stage
+
+    base = open_stage(look)
+    variants = look_variants(base)
+    name = base.GetDefaultPrim().GetPath()
+    anim = base.GetPrimAtPath(f"{name}/Character/Animations/arms_raise")
+    times = list(anim.GetAttribute("rotations").GetTimeSamples())[::frame_step]
+    frames = [("rest", Usd.TimeCode.Default())] + [("arms_raise", t) for t in times]
+    garment_paths: dict[str, str] = {}
+    tris: dict[str, np.ndarray] = {}
+    posed: dict[str, list[np.ndarray]] = {}
+    body_posed: list[np.ndarray] = []
+    body_tris = None
+    for r, selection in enumerate(rounds(variants)):
+        for f, (clip, t) in enumerate(frames):
+            stage = prepare_stage(look, clip=clip, variants=selection)
+            if body_tris is None:
+                skin = next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh) and p.GetName() in ("Stitched", "Skin"))
+                skin_path, body_tris = str(skin.GetPath()), _triangles(UsdGeom.Mesh(skin))
+            points = skinned_points(stage, t)
+            if r == 0:
+                body_posed.append(points[skin_path])
+            for slot, gid in selection.items():
+                if gid == "none":
+                    continue
+                path = f"{name}/Character/Garments/{slot}/{gid}/Cloth"
+                if gid not in garment_paths:
+                    garment_paths[gid] = path
+                    tris[gid] = _triangles(UsdGeom.Mesh(stage.GetPrimAtPath(path)))
+                posed.setdefault(gid, [None] * len(frames))[f] = points[path]
+    catalogue = {info.id: info for info in list_garments()}
+    infos = {gid: catalogue[gid] for gid in garment_paths}
+    in_body = {gid: [inside_share(pts, body_posed[f], body_tris) for f, pts in enumerate(posed[gid])] for gid in posed}
+    pairs = {}
+    for gid, info in infos.items():
+        for inner in beneath(info, list(infos.values())):
+            pairs[(gid, inner.id)] = [inside_share(posed[gid][f], posed[inner.id][f], tris[inner.id],
+                                                   shell=True) for f in range(len(frames))]
+    soles = {gid: [float(p[:, 1].min()) for p in posed[gid]] for gid, info in infos.items() if info.slot == "feet"}
+    combos = []
+    for selection in combinations(variants):
+        worn = [g for g in selection.values() if g != "none"]
+        body_worst = max((max(in_body[g]) for g in worn), default=0.0)
+        layer_worst = max((max(pairs[(a, b)]) for a in worn for b in worn if (a, b) in pairs), default=0.0)
+        combos.append({"outfit": selection, "inside_body": body_worst, "inside_beneath": layer_worst,
+                       "ok": body_worst <= INSIDE_SHARE and layer_worst <= INSIDE_SHARE})
+    # the shortcut holds: a whole composed outfit skins each garment as it was skinned alone
+    check = [c["outfit"] for c in combos if sum(v != "none" for v in c["outfit"].values()) >= 3][:2]
+    drift = 0.0
+    for selection in check:
+        points = skinned_points(prepare_stage(look, clip="arms_raise", variants=selection), frames[-1][1])
+        for slot, gid in selection.items():
+            if gid != "none":
+                drift = max(drift, float(np.abs(points[f"{name}/Character/Garments/{slot}/{gid}/Cloth"]
+                                                - posed[gid][-1]).max()))
+    return {"frames": len(frames), "combinations": combos, "composed_drift_m": drift,
+            "inside_body": {g: max(v) for g, v in in_body.items()},
+            "inside_body_rest": {g: v[0] for g, v in in_body.items()},
+            "inside_beneath": {f"{a}>{b}": max(v) for (a, b), v in pairs.items()},
+            "soles_m": {g: {"rest": v[0], "min": min(v), "max": max(v)} for g, v in soles.items()}}
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    if args.frame_step < 1:
+        print("eval_wardrobe: --frame-step must be at least 1", file=sys.stderr)
+        return 2
+    from fiton_usd.pipeline import AvatarRequest, DressRequest, dress, make_avatar
+    from fiton_usd.usd import write_avatar
+    from fiton_usd.usd.garment import list_garments
+
+    catalogue = [g.id for g in list_garments()]
+    ids = catalogue if args.garments == "all" else args.garments.split(",")
+    unknown = sorted(set(ids) - set(catalogue))
+    if unknown:
+        print(f"eval_wardrobe: unknown garments {unknown}; the catalogue has {', '.join(catalogue)}", file=sys.stderr)
+        return 2
+    shape = np.array([float(v) for v in args.shape.split(",")])
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(args.keep or tmp)
+        avatar = make_avatar(AvatarRequest(name="Wren", shape=shape, head="open-head", texture_size=64,
+                                           identity=np.array([float(v) for v in IDENTITY.split(",")])))
+        root = write_avatar(avatar, folder / "Wren", force=True)
+        t0 = time.perf_counter()
+        result = dress(DressRequest(avatar=root, garments=tuple(ids), out=folder / "looks" / "Wren.usda", force=True))
+        dress_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        figures = measure(result.look, args.frame_step)
+        figures |= {"garments": ids, "shape": shape.tolist(), "dress_s": dress_s,
+                    "measure_s": time.perf_counter() - t0, "warnings": result.warnings}
+    combos = figures["combinations"]
+    failed = [c for c in combos if not c["ok"]]
+    soles = figures["soles_m"]
+    soles_ok = all(abs(v["min"]) <= SOLE_TOLERANCE_M and abs(v["max"]) <= SOLE_TOLERANCE_M for v in soles.values())
+    if args.json:
+        print(json.dumps(figures, indent=1))
+    else:
+        print(f"wardrobe of {len(ids)} garments on shape {args.shape}: dressed in {dress_s:.1f} s, "
+              f"{len(combos)} combinations × {figures['frames']} frames (rest + arms_raise) measured in "
+              f"{figures['measure_s']:.0f} s")
+        for gid, share in figures["inside_body"].items():
+            print(f"  {gid:12s} inside the body      worst frame {100 * share:6.2f} %  (rest "
+                  f"{100 * figures['inside_body_rest'][gid]:.2f} %)")
+        for pair, share in figures["inside_beneath"].items():
+            print(f"  {pair:22s} outer inside inner worst frame {100 * share:6.2f} %")
+        for gid, v in soles.items():
+            print(f"  {gid:12s} sole above the floor: rest {1000 * v['rest']:+.1f} mm, clip "
+                  f"{1000 * v['min']:+.1f}..{1000 * v['max']:+.1f} mm")
+        worst = max(combos, key=lambda c: max(c["inside_body"], c["inside_beneath"]))
+        print(f"  combinations clean: {len(combos) - len(failed)}/{len(combos)} (≤ {100 * INSIDE_SHARE:.1f} % "
+              f"> 1 mm inside, body and layer beneath); worst {worst['outfit']}: body "
+              f"{100 * worst['inside_body']:.2f} %, beneath {100 * worst['inside_beneath']:.2f} %")
+        print(f"  composed outfits skin each garment as alone: max drift {1000 * figures['composed_drift_m']:.3f} mm")
+        for w in figures["warnings"]:
+            print(f"  warning: {w}")
+    return 0 if not failed and soles_ok and figures["composed_drift_m"] < 1e-6 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
