@@ -26,11 +26,18 @@ Every method ends the same way: skin weights transferred from the body
 (``skinning.transfer_weights``) so the garment follows the avatar's skeleton.
 Outer layers are fitted over the inner ones given in ``under``: those join the
 body as collision surfaces.
+
+Every fit is checked (``quality.check_fit``: torn edges against the pattern,
+self-intersections), and a learned fit knows the bodies it was trained on
+(``quality.check_range``); out of that range, or failing its checks, the garment is
+draped instead, with a warning in ``FittedGarment.figures["warnings"]`` (see
+:func:`fit_garment`).
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
 import logging
 import time
 from dataclasses import dataclass
@@ -375,7 +382,7 @@ def train_correction(garment: Garment, shapes: np.ndarray, drapes, *,
         trial = replace(garment, correction=DrapeCorrection(coef=coef, shape_limit=limit, stature_squared=quad))
         for i in held:
             for steps in relax_choices:
-                fitted = fit_garment(trial, bodies[i], relax_steps=steps)
+                fitted = fit_garment(trial, bodies[i], relax_steps=steps, check=False)
                 errors[steps].append(float(np.median(np.linalg.norm(fitted.points - targets[i], axis=1))))
     best = min(relax_choices, key=lambda steps: (np.median(errors[steps]), steps))
     coef = ridge_regression(x, r, ridge)
@@ -391,8 +398,19 @@ def train_correction(garment: Garment, shapes: np.ndarray, drapes, *,
 
 
 def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface", under=(),
-                relax_steps: int | None = None) -> FittedGarment:
-    """Fit ``garment`` to ``body`` (rest pose) and skin it to the body's skeleton.
+                relax_steps: int | None = None, check: bool = True, fallback: bool = True) -> FittedGarment:
+    """Fit ``garment`` to ``body`` (rest pose), check it, and skin it to the body's skeleton.
+
+    Every fit is checked (``quality.check_fit``): edge stretch against the pattern (torn
+    edges) and self-intersections (folded through itself). A catalogue garment's learned
+    fit (``surface`` with its correction, ``regression``) also knows the bodies it was trained
+    on (``quality.check_range``: stature, girths, arm and leg length). When the body is
+    outside that range, or the ``surface``/``regression`` fit fails its checks, the garment
+    is draped instead (``method="drape"``, the full simulation: 20–45 s) and a warning names
+    the measure, the fallback and its time; when the drape fails its checks too, the warning
+    says so, and the fit with fewer torn edges (then fewer crossings) is kept. The learned
+    correction is never extrapolated: it is evaluated within the trained range
+    (``quality.trained_shape_limit``).
 
     Args:
         garment: a catalogue garment (draped on the template body).
@@ -402,23 +420,37 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
         relax_steps: XPBD steps after the ``surface`` transfer (default: the learned correction's
             ``relax_steps``, or :data:`SURFACE_RELAX_STEPS` without one). The result is pushed
             out of the body and the inner layers last (with 0 steps, that is all).
+        check: check the fit and its trained range (``False``: the placement alone, with the learned
+            correction evaluated as trained, as ``train_correction`` validates it).
+        fallback: drape when the body is out of range or the checks fail (needs ``check``).
 
     Returns:
-        :class:`FittedGarment` with ``figures``: ``fit_seconds`` (placing the
-        garment), ``seconds`` (with skinning and checks), ``inside_share``
-        (vertices more than 1 mm inside the body or an inner layer), ``method``.
+        :class:`FittedGarment` with ``figures``: ``fit_seconds`` (placing the garment, the
+        fallback's drape included), ``seconds`` (with skinning and checks), ``inside_share``
+        (vertices more than 1 mm inside the body or an inner layer), ``method`` (the one that
+        made the points: ``drape`` after a fallback), ``requested_method``; with ``check``:
+        ``checks`` (``quality.FitCheck.figures``: ``stretch_max``, ``stretch_p99``,
+        ``over_share``, ``compressed_share``, ``torn_edges``, ``tear_max``,
+        ``self_intersections``, ``reference_intersections``, ``passed``, ``seconds``),
+        ``stretch_max``, ``torn_edges``, ``self_intersections``, ``checks_passed``,
+        ``check_seconds``, ``in_range`` (``None`` where no range is known: a drape, an imported
+        garment), ``trained_range`` (``quality.RangeCheck.figures``), ``fallback`` (``None`` or
+        ``{"method", "reason", "seconds", "passed", "kept"}``) and ``warnings`` (sentences for the
+        user: also logged with ``logging.warning``).
 
     Raises:
         InputError: an unknown method; ``regression`` on an untrained garment;
             ``surface``/``regression`` on a body outside open-body's shape space;
             ``drape`` on an imported garment (no pattern).
     """
-    from .collision import push_out
-    from .sim import relax
     from .skinning import transfer_weights
 
     if method not in METHODS:
         raise InputError(f"fitting method {method!r}: choose one of {', '.join(METHODS)}")
+    if garment.info.slot == "feet":  # shoes keep their shape: carried onto the feet (garments.shoes)
+        from .shoes import fit_shoe
+
+        return fit_shoe(garment, body)
     if method in ("surface", "regression") and body.model != TEMPLATE_MODEL:
         raise InputError(f"garment {garment.info.id!r}: the {method} fit needs an {TEMPLATE_MODEL} avatar "
                          f"(this one is {body.model!r}); use --method drape")
@@ -430,6 +462,83 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
                          "draped; use --method surface")
     started = time.perf_counter()
     collider = _collider(body, under) if (method != "regression" or under) else None
+    trained = _trained_range(garment, body, method) if check else None
+    limit = None if trained is None else trained.shape_limit
+    points, indices, weights, figures, started = _place(garment, body, method, collider, relax_steps, limit, started)
+    if check:
+        quality = _check(garment, points)
+        figures["requested_method"] = method
+        warnings: list[str] = []
+        failed = not quality.passed
+        if fallback and method != "drape" and ((trained is not None and not trained.in_range) or failed):
+            reason = (trained.outside[0] if trained is not None and not trained.in_range else
+                      f"its {method} fit has " + " and ".join(quality.problems()))
+            if garment.pattern is None:
+                warnings.append(f"{garment.info.id}: {reason}; it was imported (no pattern to drape): kept the "
+                                f"{method} fit")
+            else:
+                t0 = time.perf_counter()
+                draped, d_indices, d_weights, d_figures, _ = _place(garment, body, "drape", collider or
+                                                                     _collider(body, under), None, None, t0)
+                d_quality = _check(garment, draped)
+                seconds = time.perf_counter() - t0
+                keep = (d_quality.passed or (d_quality.torn_edges, d_quality.self_intersections)
+                        <= (quality.torn_edges, quality.self_intersections))
+                figures["fallback"] = {"method": "drape", "reason": reason, "seconds": round(seconds, 2),
+                                       "passed": d_quality.passed, "kept": "drape" if keep else method}
+                message = f"{garment.info.id}: {reason}; draped instead ({seconds:.0f} s)"
+                if not d_quality.passed:
+                    own = " and ".join(quality.problems()) or "its checks pass"
+                    kept = "the drape" if keep else f"the {method} fit ({own})"
+                    problems = " and ".join(d_quality.problems())
+                    message += f", but the drape fails its checks too ({problems}); kept {kept}"
+                warnings.append(message)
+                if keep:
+                    fit_seconds = figures["fit_seconds"]
+                    points, indices, weights, quality, method = draped, d_indices, d_weights, d_quality, "drape"
+                    figures.update(d_figures, fit_seconds=fit_seconds + d_figures["fit_seconds"])
+        else:
+            if trained is not None and not trained.in_range and method != "drape":
+                warnings.append(f"{garment.info.id}: {trained.outside[0]}; kept the {method} fit (no fallback "
+                                "asked for)")
+            if failed:
+                warnings.append(f"{garment.info.id}: its {method} fit has {' and '.join(quality.problems())}"
+                                + ("" if fallback else " (no fallback asked for)"))
+        for message in warnings:
+            log.warning("%s", message)
+        figures.update(checks=quality.figures(), stretch_max=round(quality.stretch_max, 4),
+                       torn_edges=quality.torn_edges, self_intersections=quality.self_intersections,
+                       checks_passed=quality.passed, check_seconds=round(quality.seconds, 4),
+                       in_range=None if trained is None else trained.in_range,
+                       trained_range=None if trained is None else trained.figures(), warnings=warnings)
+        figures.setdefault("fallback", None)
+    if indices is None:
+        if method == "regression":
+            _, indices, weights = template_binding(garment)
+        else:
+            indices, weights = transfer_weights(points, garment.mesh.triangles, body)
+    if collider is None:
+        collider = _collider(body, under)
+    figures["inside_share"] = inside_fraction(points, collider)
+    figures["seconds"] = time.perf_counter() - started
+    figures["method"] = method
+    log.info("fitted %s by %s in %.2f s (%.2f%% inside)", garment.info.id, method, figures["fit_seconds"],
+             100 * figures["inside_share"])
+    return FittedGarment(garment=garment, points=points.astype(np.float32), joint_indices=indices,
+                         joint_weights=weights, joint_names=tuple(body.joint_names), method=method,
+                         figures=figures)
+
+
+def _place(garment: Garment, body: BodySurface, method: str, collider, relax_steps: int | None,
+           shape_limit: np.ndarray | None, started: float):
+    """The garment's points by ``method``: ``(points (G, 3) float64, indices, weights, figures, started)``.
+
+    ``indices``/``weights`` are the template's skin weights when the method has them (``surface``),
+    else ``None``; ``started`` is reset where the per-garment binding is made (not per fit).
+    """
+    from .collision import push_out
+    from .sim import relax
+
     figures: dict = {}
     indices = weights = None
     if method == "regression":
@@ -441,7 +550,7 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
         started = time.perf_counter()  # the binding is made once per garment, not per fit
         points, held = transfer_to_body(garment, body, collider)
         if garment.correction is not None:
-            points = points + garment.correction.offset(body.shape)
+            points = points + garment.correction.offset(_within(body.shape, shape_limit))
             if held is not None:  # pinned through the relax: out of the body now
                 points[held] = push_out(points[held], collider, garment.fabric.thickness + COLLISION_CLEARANCE)
         if relax_steps is None:
@@ -463,19 +572,73 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
         points = cloth.points
         figures["sim_steps"] = result.steps
     figures["fit_seconds"] = time.perf_counter() - started
-    points = np.asarray(points, dtype=np.float64)
-    if indices is None:
-        if method == "regression":
-            _, indices, weights = template_binding(garment)
-        else:
-            indices, weights = transfer_weights(points, garment.mesh.triangles, body)
-    if collider is None:
-        collider = _collider(body, under)
-    figures["inside_share"] = inside_fraction(points, collider)
-    figures["seconds"] = time.perf_counter() - started
-    figures["method"] = method
-    log.info("fitted %s by %s in %.2f s (%.2f%% inside)", garment.info.id, method, figures["fit_seconds"],
-             100 * figures["inside_share"])
-    return FittedGarment(garment=garment, points=points.astype(np.float32), joint_indices=indices,
-                         joint_weights=weights, joint_names=tuple(body.joint_names), method=method,
-                         figures=figures)
+    return np.asarray(points, dtype=np.float64), indices, weights, figures, started
+
+
+def _within(shape: np.ndarray, limit: np.ndarray | None) -> np.ndarray:
+    """``shape (k,)`` with its first ``len(limit)`` coefficients clipped to ``±limit`` (the trained range)."""
+    shape = np.array(shape, dtype=np.float64).ravel()
+    if limit is None:
+        return shape
+    k = min(len(shape), len(limit))
+    shape[:k] = np.clip(shape[:k], -limit[:k], limit[:k])
+    return shape
+
+
+@functools.lru_cache(maxsize=32)
+def _reference_data(garment_id: str, points_bytes: bytes, triangles_bytes: bytes, rest_bytes: bytes,
+                    held_bytes: bytes):
+    """What the checks need of the template drape, made once per garment: ``(edges, crossings, band)``.
+
+    ``edges`` is ``quality.rest_edges``' ``(edges, rest_length)``, ``crossings`` the template
+    drape's self-intersections, ``band`` the elastic band about the held waistband (or ``None``).
+    """
+    from .quality import elastic_band, rest_edges, self_intersections
+
+    points = np.frombuffer(points_bytes, dtype=np.float64).reshape(-1, 3)
+    triangles = np.frombuffer(triangles_bytes, dtype=np.int64).reshape(-1, 3)
+    rest_xy = np.frombuffer(rest_bytes, dtype=np.float64).reshape(-1, 3, 2)
+    held = np.frombuffer(held_bytes, dtype=np.int64)
+    edges = rest_edges(triangles, rest_xy)
+    band = elastic_band(edges[0], held, len(points)) if len(held) else None
+    return edges, self_intersections(points, triangles), band
+
+
+def _check(garment: Garment, points: np.ndarray):
+    """:func:`quality.check_fit` of ``points`` against the garment's pattern and template drape."""
+    from .build import held_vertices
+    from .quality import check_fit
+
+    mesh = garment.mesh
+    held = held_vertices(mesh)
+    reference = np.ascontiguousarray(mesh.points, dtype=np.float64)
+    edges, crossings, band = _reference_data(
+        garment.info.id, reference.tobytes(), np.ascontiguousarray(mesh.triangles, dtype=np.int64).tobytes(),
+        np.ascontiguousarray(mesh.rest_xy, dtype=np.float64).tobytes(),
+        np.zeros(0, np.int64).tobytes() if held is None else np.asarray(held, dtype=np.int64).tobytes())
+    return check_fit(points, mesh.triangles, mesh.rest_xy, reference=reference, reference_intersections=crossings,
+                     elastic=band, edges=edges)
+
+
+_MEASURES: dict[bytes, dict] = {}
+
+
+def _trained_range(garment: Garment, body: BodySurface, method: str):
+    """``quality.RangeCheck`` of ``body`` for the garment's learned fit, or ``None`` (a drape, nothing learned)."""
+    from .quality import body_measures, check_range
+
+    if method == "drape" or body.model != TEMPLATE_MODEL:
+        return None
+    if method == "surface" and garment.correction is None:
+        return None  # an imported garment: the transfer alone, nothing trained
+    limit = garment.correction.shape_limit if method == "surface" else \
+        np.full(int(garment.regression["shape_dims"]), np.inf)
+    if method == "surface" and np.ndim(limit) == 0:
+        limit = np.full(garment.correction.shape_dims, float(limit))
+    key = hashlib.sha1(np.ascontiguousarray(body.points, dtype=np.float64).tobytes()).digest()
+    if key not in _MEASURES:  # one body, several garments: measured once
+        if len(_MEASURES) > 16:
+            _MEASURES.clear()
+        _MEASURES[key] = body_measures(np.asarray(body.points, dtype=np.float64), body.triangles, body.joint_names,
+                                       body.rest_joints)
+    return check_range(garment.info.id, garment.info.slot, limit, body.shape, _MEASURES[key])
