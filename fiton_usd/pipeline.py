@@ -518,6 +518,41 @@ class DressResult:
     seconds: float = 0.0
 
 
+#: A garment vertex this near a shoe may have to move out of it (a trouser hem over the shoe's tongue).
+_OVER_SHOE_REACH_M = 0.04
+
+
+def _hems_over_shoes(infos, fitted: dict) -> dict[str, dict[str, np.ndarray]]:
+    """Per shoe, the garments it would poke through, reshaped over it: shoe id → {garment id → points}.
+
+    Shoes are fitted apart (``garments.wardrobe``): trousers are not fitted over every shoe, or a
+    barefoot avatar's hems would flare. Instead each shoe's variant carries the points of the
+    garments it meets, pushed out of it (their hems over the shoe's tongue and heel).
+    """
+    from .garments.collision import BodyCollider, push_out
+    from .garments.fit import COLLISION_CLEARANCE
+
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for shoe in (i for i in infos if i.slot == "feet"):
+        collider = BodyCollider(np.asarray(fitted[shoe.id].points, dtype=np.float64),
+                                fitted[shoe.id].garment.mesh.triangles, shell=True)
+        for info in infos:
+            if info.slot in ("feet", "outer"):
+                continue
+            fit = fitted[info.id]
+            points = np.asarray(fit.points, dtype=np.float64)
+            near = np.flatnonzero(collider.near(points, _OVER_SHOE_REACH_M))
+            if not len(near):
+                continue
+            distance = collider.signed_distance(points[near])[0]
+            near = near[distance > -_OVER_SHOE_REACH_M]  # deeper: the other side of the shoe, not its surface
+            moved = points.copy()
+            moved[near] = push_out(points[near], collider, fit.garment.fabric.thickness + COLLISION_CLEARANCE)
+            if np.abs(moved - points).max(initial=0.0) > 1e-4:
+                out.setdefault(shoe.id, {})[info.id] = moved
+    return out
+
+
 def _pose_correctives(avatar: Path, body, infos, fitted: dict) -> None:
     """Give every fitted garment its pose correctives (``garments.correctives``), inner layers first.
 
@@ -617,13 +652,15 @@ def dress(request: DressRequest, progress=None) -> DressResult:
             progress(fit, f"{info.id:12s} slot {info.slot:6s} layer {info.layer}  {fit.method:8s} "
                           f"{len(fit.points):6d} points  over {over}  {fit.figures.get('seconds', 0.0):.2f} s  "
                           f"{100 * inside:.2f} % inside")
+    over_shoes = _hems_over_shoes(infos, fitted)
     if request.pose_correctives:
         _pose_correctives(avatar, body, infos, fitted)
     for w in warnings:
         log.warning("%s", w)
     ordered = [fitted[g] for g in ids]
     path = write_look(avatar, ordered, out, name=request.name, assets={g: p for g, (_, p) in loaded.items()},
-                      default=default, colours=request.colours, record=request.record, force=request.force)
+                      default=default, colours=request.colours, record=request.record, over_variant=over_shoes,
+                      force=request.force)
     figures = {gid: {k: v for k, v in f.figures.items() if k != "warnings"} for gid, f in fitted.items()}
     return DressResult(look=path, default=default, fitted=ordered, figures=figures, warnings=warnings,
                        seconds=time.perf_counter() - started)
@@ -696,17 +733,23 @@ _FIT_CAMERA = "'camera' with K (3x3), R (3x3), t (3 numbers), width and height (
 
 @dataclass(frozen=True)
 class CompareRequest:
-    """What :func:`compare` is asked: our avatar beside another reconstruction of the same photo.
+    """What :func:`compare` is asked: our avatar or look beside another reconstruction of the same photo.
 
     Attributes:
-        avatar: an avatar written by :func:`write_build` (its ``photo`` clip poses it as in the photo).
+        avatar: an avatar written by :func:`write_build` (its ``photo`` clip poses it as in the photo),
+            or a look of one (``fiton dress``, or the photo-matched look ``fiton build --dress``
+            writes beside the avatar); a look references its avatar (``customLayerData.fiton.avatar``)
+            and is rendered in its default outfit.
         other: the other reconstruction (OBJ/PLY/…, in PIFu's normalised frame).
         photo: the photo both were made from.
         mask: the person mask (None: the detector's).
-        fit: the avatar's fit report (None: ``fit.json`` beside ``avatar``).
+        fit: the avatar's fit report (None: ``fit.json`` beside the avatar).
         turntable: orbit frames of each.
-        size: ``(width, height)`` of each image, pixels.
+        size: ``(width, height)`` of each image, pixels; the photo's own view is rendered with its
+            longer side the larger of these.
         spp: samples per pixel (denoised).
+        dressed: given an avatar, compare the photo-matched look its ``fit.json`` names
+            (``outfit.look``) instead, when there is one; False: the avatar itself.
     """
 
     avatar: Path
@@ -717,15 +760,30 @@ class CompareRequest:
     turntable: int = 4
     size: tuple[int, int] = (384, 512)
     spp: int = 16
+    dressed: bool = True
 
 
 @dataclass
 class CompareResult:
-    """What :func:`compare` made: side-by-side frames ``(H, W, 3) float32`` sRGB, their sheet, and the figures."""
+    """What :func:`compare` made.
+
+    Attributes:
+        pairs: side-by-side orbit frames ``(H, W, 3) float32`` sRGB, ours left.
+        sheet: the pairs tiled.
+        photo_view: the photo, our render and the other's, each in the photo's camera, side by side.
+        figures: JSON-ready: per reconstruction (``fiton``, ``other``) the silhouette IoU, the
+            per-region ΔE2000 and the mesh health; ``regions_px``, ``compared`` (``look`` or
+            ``avatar``) and ``notes``.
+        stage: the stage rendered as ours (the look, or the avatar).
+        notes: what the figures should be read with (e.g. no photo-matched look: the avatar undressed).
+    """
 
     pairs: list[np.ndarray]
     sheet: np.ndarray
     figures: dict
+    photo_view: np.ndarray | None = None
+    stage: Path | None = None
+    notes: list[str] = field(default_factory=list)
 
 
 def read_fit_camera(report: Path) -> dict:
@@ -766,8 +824,58 @@ def read_fit_camera(report: Path) -> dict:
     return camera
 
 
+def _compared_stage(request: CompareRequest) -> tuple[Path, Path, list[str]]:
+    """The stage :func:`compare` renders as ours, the fit report, and notes on the choice.
+
+    A look given is compared as it is, its fit report beside its avatar. An avatar given
+    is replaced by the photo-matched look its fit report names (``outfit.look``, beside
+    the report) unless ``request.dressed`` is False; without one the avatar is compared,
+    with a note.
+
+    Raises:
+        InputError: the stage does not open; a look whose avatar is not recorded; no fit report.
+    """
+    from .jsonfile import read_json
+    from .usd.validate import open_stage
+
+    given = Path(request.avatar)
+    stage = open_stage(given)  # held: its root layer lives as long as the stage
+    record = dict(stage.GetRootLayer().customLayerData or {}).get("fiton") or {}
+    notes: list[str] = []
+    if record.get("step") == "look":
+        if not isinstance(record.get("avatar"), str):
+            raise InputError(f"look {str(given)!r} records no avatar (customLayerData.fiton.avatar); write it "
+                             "again with `fiton dress`")
+        avatar = given.parent / record["avatar"]
+        stage_path, kind = given, "look"
+    else:
+        avatar, stage_path, kind = given, given, "avatar"
+    report = Path(request.fit) if request.fit else avatar.parent / "fit.json"
+    if not report.is_file():
+        raise InputError(f"{report} is missing: fiton compare needs an avatar written by `fiton build` "
+                         "(its fit.json beside the stage, or given with --fit)")
+    if kind == "avatar" and request.dressed:
+        fit = read_json(report, "fit report", "it must be the fit.json `fiton build` wrote beside the avatar")
+        outfit = fit.get("outfit") if isinstance(fit, dict) else None
+        look = outfit.get("look") if isinstance(outfit, dict) else None
+        if isinstance(look, str) and (report.parent / look).is_file():
+            stage_path = report.parent / look
+            log.info("comparing the photo-matched look %s", stage_path)
+        elif isinstance(look, str):
+            notes.append(f"the fit report names the photo-matched look {look!r}, which is missing: the avatar "
+                         "is compared undressed")
+        else:
+            notes.append("the fit report names no photo-matched look (`fiton build PHOTO --dress` writes one): "
+                         "the avatar is compared undressed")
+    elif kind == "avatar":
+        notes.append("the avatar is compared undressed (--undressed)")
+    for note in notes:
+        log.info("%s", note)
+    return stage_path, report, notes
+
+
 def compare_inputs(request: CompareRequest) -> list[Path]:
-    """Every file :func:`compare` reads (the avatar's layers and textures included): no output may replace one.
+    """Every file :func:`compare` reads (the avatar's or look's layers and textures): no output may replace one.
 
     Raises:
         InputError: the avatar is not a readable stage.
@@ -776,47 +884,107 @@ def compare_inputs(request: CompareRequest) -> list[Path]:
     from .usd.validate import open_stage
 
     open_stage(request.avatar)  # a junk avatar is named as such before its files are listed
-    given = [request.avatar, request.other, request.photo, request.mask, request.fit]
-    return [Path(p) for p in given if p is not None] + stage_dependencies(request.avatar)[0]
+    stage_path, report, _ = _compared_stage(request)
+    given = [request.avatar, request.other, request.photo, request.mask, report, stage_path]
+    files = [Path(p) for p in given if p is not None] + stage_dependencies(request.avatar)[0]
+    if Path(stage_path) != Path(request.avatar):
+        files += stage_dependencies(stage_path)[0]
+    return list(dict.fromkeys(files))
+
+
+def _photo_observation(request: CompareRequest, shape: tuple[int, int], notes: list[str]):
+    """The photo's person mask ``(H, W) bool``, its regions (:func:`~fiton_usd.render.compare.photo_regions`)
+    and its pixels ``(H, W, 3)`` sRGB (None with the regions).
+
+    The regions need the detector's keypoints and face landmarks; with a ``--mask`` given and
+    no person detected (no detector installed, or a photo it cannot read) the regions are left
+    out, with a note (an unreadable photo or mask is still refused, by the reads after).
+    """
+    from .capture import observe
+    from .capture.masks import read_mask
+    from .errors import MissingDependencyError, NoPersonError
+    from .hair.photo import read_hair
+    from .render.compare import photo_regions, resample_mask
+
+    try:
+        obs = observe(request.photo, mask=request.mask)
+    except (MissingDependencyError, NoPersonError, InputError) as exc:
+        if request.mask is None:
+            raise
+        notes.append(f"no colour regions: the photo's keypoints and face were not detected ({exc})")
+        return read_mask(request.mask, shape), None, None
+    if obs.mask is None:
+        return None, None, obs.photo.pixels
+    mask = resample_mask(obs.mask, shape)
+    hair = read_hair(obs.photo.pixels, face_landmarks=obs.face, keypoints=obs.keypoints, person_mask=mask)
+    regions = photo_regions(mask, obs.keypoints, obs.face, hair.segment if hair.present else None)
+    return mask, regions, obs.photo.pixels
+
+
+def _photo_view(mi, meshes, curves, camera: dict, side: int, spp: int):
+    """A render in the photo's camera, its longer side ``side`` pixels (at most the photo's).
+
+    Returns ``(srgb (h, w, 3) float32 straight colour, figure (h, w) bool)``: no floor, so the
+    alpha is the figure's alone.
+    """
+    from .imageio import linear_to_srgb
+    from .render.camera import Camera
+    from .render.render import denoise, render_frames
+    from .render.scene import mitsuba_scene
+
+    w, h = camera["width"], camera["height"]
+    scale = min(1.0, side / max(w, h))
+    k = np.asarray(camera["K"], dtype=np.float64) * np.array([[scale], [scale], [1.0]])
+    cam = Camera.from_opencv(k, camera["R"], camera["t"], max(1, round(w * scale)), max(1, round(h * scale)))
+    scene = mi.load_dict(mitsuba_scene(mi, meshes, cam, spp=spp, ground=False, aovs=True, curves=curves))
+    rgba, albedo, normal, _ = next(render_frames(mi, scene, [cam], spp=spp, aovs=True))
+    alpha = rgba[..., 3:4]
+    rgb = denoise(rgba[..., :3], albedo, normal)
+    srgb = linear_to_srgb(np.clip(rgb / np.maximum(alpha, 1e-6), 0.0, None))
+    return np.where(alpha > 0, srgb, 0.0).astype(np.float32), alpha[..., 0] > 0.5
 
 
 def compare(request: CompareRequest) -> CompareResult:
-    """Our avatar, posed as in the photo, beside the other mesh placed in its world (the paper's figure).
+    """Our avatar or look, posed as in the photo, beside the other mesh placed in its world (the paper's figure).
 
-    Both are rendered with the same camera, lights and orbit; the figures are each one's
-    silhouette IoU against the photo's person mask and its mesh health (components, holes,
-    non-manifold edges; ours welded at its UV seams first).
+    Ours is the photo-matched look when the avatar's fit report names one (see
+    :class:`CompareRequest`), in its default outfit. Both are rendered with the same
+    camera, lights and orbit, and once more each in the photo's own camera without a
+    floor. The figures, per reconstruction: the silhouette IoU of that render's alpha
+    against the photo's person mask; ΔE2000 per region of the photo (hair, face, top,
+    bottom: :func:`~fiton_usd.render.compare.region_delta_e`); mesh health (components,
+    holes, non-manifold edges; ours the skin's, welded at its UV seams first).
 
     Raises:
         InputError: the avatar has no fit report, or an input is unreadable.
     """
     import math
 
-    from .capture import observe
-    from .capture.masks import mask_iou, read_mask
+    from .capture.masks import mask_iou
     from .geometry import weld_by_position
     from .imageio import linear_to_srgb, srgb_to_linear
     from .render._mitsuba import load_mitsuba
-    from .render.camera import Camera, frame_bounds
-    from .render.compare import load_other_mesh, mesh_figures, pifu_to_world
-    from .render.raster import silhouette
+    from .render.camera import frame_bounds
+    from .render.compare import load_other_mesh, mesh_figures, pifu_to_world, region_delta_e, resample_mask
     from .render.render import contact_sheet, denoise, render_frames
-    from .render.scene import RenderMesh, SurfaceMaterial, mitsuba_scene, read_stage
+    from .render.scene import RenderMesh, SurfaceMaterial, mitsuba_scene, read_curves, read_stage
     from .usd.avatar import vertex_normals
+    from .usd.look import skin_mesh_path
     from .usd.stage import prepare_stage
 
-    stage_path = Path(request.avatar)
-    report = Path(request.fit) if request.fit else stage_path.parent / "fit.json"
-    if not report.is_file():
-        raise InputError(f"{report} is missing: fiton compare needs an avatar written by `fiton build` "
-                         "(its fit.json beside the stage, or given with --fit)")
+    stage_path, report, notes = _compared_stage(request)
     camera = read_fit_camera(report)
     stage = prepare_stage(stage_path)
     if "photo" in stage.GetDefaultPrim().GetVariantSet("clip").GetVariantNames():
         stage = prepare_stage(stage_path, clip="photo")
     ours = read_stage(stage, None)
+    hair = read_curves(stage, None)
     r, t = np.asarray(camera["R"]), np.asarray(camera["t"])
-    skin = max(ours, key=lambda m: len(m.points))
+    try:
+        skin_path = skin_mesh_path(stage)
+    except InputError:
+        skin_path = None
+    skin = next((m for m in ours if m.path == skin_path), None) or max(ours, key=lambda m: len(m.points))
     depth = float(np.median((skin.points @ r.T + t)[:, 2]))
     vertices, faces, colors = load_other_mesh(request.other)
     placed = pifu_to_world(vertices, camera, depth)
@@ -824,25 +992,39 @@ def compare(request: CompareRequest) -> CompareResult:
                        normals=vertex_normals(placed, faces), uv=None,
                        material=SurfaceMaterial(diffuse=(0.5, 0.5, 0.5), vertex_colors=colors is not None),
                        colors=None if colors is None else srgb_to_linear(colors))
-    # figures: silhouettes against the photo's mask, and mesh health
-    if request.mask is None:
-        person_mask = observe(request.photo).mask
-    else:
-        person_mask = read_mask(request.mask, (camera["height"], camera["width"]))
-    photo_cam = Camera.from_opencv(camera["K"], camera["R"], camera["t"], camera["width"], camera["height"])
-    figures = {}
-    for label, meshes in (("fiton", ours), ("other", [other])):
-        sil = np.zeros((camera["height"], camera["width"]), bool)
-        for m in meshes:
-            sil |= silhouette(m.points, m.triangles.astype(np.int64), photo_cam)
+    mi = load_mitsuba()
+    # the photo's view: each render in the photo's camera against its mask and its regions
+    photo_side = max(request.size)
+    views = {label: _photo_view(mi, meshes, curves, camera, photo_side, request.spp)
+             for label, meshes, curves in (("fiton", ours, hair), ("other", [other], []))}
+    view_shape = views["fiton"][1].shape
+    person_mask, regions, pixels = _photo_observation(request, (camera["height"], camera["width"]), notes)
+    small_mask = None if person_mask is None else resample_mask(person_mask, view_shape)
+    if pixels is not None:
+        photo_small = _nearest(pixels, view_shape).astype(np.float32)
+    else:  # the photo was not read: its mask stands in for it in the picture
+        photo_small = np.repeat((0.2 + 0.6 * (small_mask if small_mask is not None else 0))[..., None]
+                                * np.ones(view_shape)[..., None], 3, axis=-1).astype(np.float32)
+    small_regions = None if regions is None else {k: resample_mask(v, view_shape) for k, v in regions.items()}
+    figures: dict = {}
+    for label in ("fiton", "other"):
+        srgb, figure = views[label]
         if label == "fiton":  # render meshes are split at UV seams: weld them back for the topology figures
             welded, welded_faces, _ = weld_by_position(skin.points, skin.triangles.astype(np.int64))
             health = mesh_figures(welded, welded_faces)
         else:
             health = mesh_figures(placed, faces)
-        figures[label] = {"silhouette_iou": None if person_mask is None else mask_iou(sil, person_mask), **health}
+        figures[label] = {
+            "silhouette_iou": None if small_mask is None else round(mask_iou(figure, small_mask), 4),
+            "delta_e2000": None if small_regions is None else region_delta_e(photo_small, srgb, figure,
+                                                                             small_regions),
+            **health}
+    figures["compared"] = "look" if _is_look(stage) else "avatar"
+    figures["regions_px"] = None if small_regions is None else {k: int(v.sum()) for k, v in small_regions.items()}
+    figures["photo_view_px"] = [int(view_shape[1]), int(view_shape[0])]
+    figures["notes"] = list(notes)
+    photo_view = np.concatenate([photo_small[..., :3], views["fiton"][0], views["other"][0]], axis=1)
     # renders: the same camera, lights and orbit for both
-    mi = load_mitsuba()
     lo = np.minimum(np.min([m.points.min(0) for m in ours], axis=0), placed.min(0))
     hi = np.maximum(np.max([m.points.max(0) for m in ours], axis=0), placed.max(0))
     w, h = request.size
@@ -851,18 +1033,35 @@ def compare(request: CompareRequest) -> CompareResult:
     n = max(1, request.turntable)
     cams = [cam.orbit(2 * math.pi * k / n, centre) for k in range(n)]
     rows = {}
-    for label, meshes in (("fiton", ours), ("other", [other])):
-        scene = mi.load_dict(mitsuba_scene(mi, meshes, cam, spp=request.spp, aovs=True))
+    for label, meshes, curves in (("fiton", ours, hair), ("other", [other], [])):
+        scene = mi.load_dict(mitsuba_scene(mi, meshes, cam, spp=request.spp, aovs=True, curves=curves))
         rows[label] = [linear_to_srgb(denoise(rgba[..., :3], albedo, normal) + (1 - rgba[..., 3:4]) * 0.2)
                        for rgba, albedo, normal, _ in render_frames(mi, scene, cams, spp=request.spp, aovs=True)]
     pairs = [np.concatenate([a, b], axis=1) for a, b in zip(rows["fiton"], rows["other"], strict=True)]
-    return CompareResult(pairs=pairs, sheet=contact_sheet(pairs, columns=min(2, len(pairs))), figures=figures)
+    return CompareResult(pairs=pairs, sheet=contact_sheet(pairs, columns=min(2, len(pairs))), figures=figures,
+                         photo_view=photo_view, stage=Path(stage_path), notes=notes)
+
+
+def _is_look(stage) -> bool:
+    """The stage's root layer is a look (``customLayerData.fiton.step``)."""
+    record = dict(stage.GetRootLayer().customLayerData or {}).get("fiton") or {}
+    return record.get("step") == "look"
+
+
+def _nearest(image: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``image (H, W, …)`` at ``shape`` ``(h, w)``, each pixel the source pixel under its centre."""
+    image = np.asarray(image)
+    h, w = shape
+    rows = np.minimum(((np.arange(h) + 0.5) * image.shape[0] / h).astype(np.int64), image.shape[0] - 1)
+    cols = np.minimum(((np.arange(w) + 0.5) * image.shape[1] / w).astype(np.int64), image.shape[1] - 1)
+    return image[rows][:, cols]
 
 
 def write_compare(result: CompareResult, out_dir: str | Path, *, force: bool = False, inputs=()) -> Path:
-    """Write ``compare_####.png``, ``compare_sheet.png`` and ``figures.json`` as one folder; return it.
+    """Write ``compare_####.png``, ``compare_sheet.png``, ``compare_photo.png`` and ``figures.json``; return the folder.
 
-    The folder follows the output policy (:mod:`fiton_usd._atomic`, kind ``comparison``).
+    ``compare_photo.png`` is the photo, our render and the other's, each in the photo's
+    camera. The folder follows the output policy (:mod:`fiton_usd._atomic`, kind ``comparison``).
 
     Raises:
         OutputConflictError: ``out_dir`` holds something the policy does not let it replace.
@@ -875,5 +1074,7 @@ def write_compare(result: CompareResult, out_dir: str | Path, *, force: bool = F
         for k, pair in enumerate(result.pairs):
             write_image(tmp / f"compare_{k:04d}.png", pair)
         write_image(tmp / "compare_sheet.png", result.sheet)
+        if result.photo_view is not None:
+            write_image(tmp / "compare_photo.png", result.photo_view)
         (tmp / "figures.json").write_text(json.dumps(result.figures, indent=2) + "\n")
     return out_dir

@@ -331,21 +331,3 @@ def test_render_all_variants_writes_one_still_per_outfit_and_a_sheet(dressed, tm
 
     assert read_image(tmp_path / "r" / "Two_outfits_sheet.png").shape[:2] == (64, 64)
     assert main(["render", str(dressed["avatar"]), "--all-variants", "--out", str(tmp_path / "r2")]) == 2
-
-
-def test_posed_garments_are_pushed_out_of_the_body_inner_layers_first(dressed):
-    from fiton_usd.garments.collision import BodyCollider
-    from fiton_usd.usd.look import push_out_posed_garments
-
-    stage = compose(dressed["look"], full="none", clip="arms_raise")
-    posed = skinned_points(stage, 24.0)
-    key, body_key = f"{GARMENTS}/top/tshirt/Cloth", "/Look/Character/Body/Skin"
-    # sink the shirt 2 cm into the body along the skin normals: the push-out must bring it back
-    collider = BodyCollider(posed[body_key], dressed["body"].triangles)
-    _, normal, closest = collider.signed_distance(posed[key])
-    sunk = dict(posed)
-    sunk[key] = closest - 0.02 * normal
-    assert np.mean(collider.signed_distance(sunk[key])[0] < 0) > 0.9
-    out = push_out_posed_garments(stage, sunk)
-    assert np.mean(collider.signed_distance(out[key])[0] < -1e-3) < 0.01
-    np.testing.assert_array_equal(out[body_key], posed[body_key])  # the body itself is left alone

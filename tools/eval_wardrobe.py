@@ -46,8 +46,8 @@ SOLE_TOLERANCE_M = 5e-3
 #: An inner garment lies beneath an outer vertex when its closest point is this near (farther, the
 #: outer vertex is over skin or another garment: a sleeve past a t-shirt's hem).
 BENEATH_M = 0.03
-#: The default body: tall, broad, not the template's.
-SHAPE = "0.6,0.8,-0.4"
+#: The default body: taller and broader than the template (1.84 m), inside the garments' trained range.
+SHAPE = "0.3,0.8,-0.4"
 #: The head identity of the demo's Kai.
 IDENTITY = "1,-0.5,0.5"
 
@@ -90,13 +90,18 @@ def inside_share(points: np.ndarray, surface: np.ndarray, triangles: np.ndarray,
 
 
 def rounds(variants: dict[str, list[str]]) -> list[dict[str, str]]:
-    """Selections that between them show every garment once (a dress on its own: it hides top and bottom)."""
-    plain = {s: [v for v in names if v != "none"] for s, names in variants.items()}
+    """Selections that between them show every garment once per shoe choice.
+
+    A dress is shown on its own (it hides top and bottom); every round is repeated for each
+    ``feet`` variant, ``none`` included, since a shoe's variant reshapes the hems it meets.
+    """
+    plain = {s: [v for v in names if v != "none"] for s, names in variants.items() if s != "feet"}
     count = max([len(v) for s, v in plain.items() if s != "full"] or [0])
-    out = [{s: (v[r] if r < len(v) else "none") if s != "full" else "none" for s, v in plain.items()}
-           for r in range(count)]
-    out += [{**{s: "none" for s in plain}, "full": gid} for gid in plain.get("full", [])]
-    return out
+    base = [{s: (v[r] if r < len(v) else "none") if s != "full" else "none" for s, v in plain.items()}
+            for r in range(count)]
+    base += [{**{s: "none" for s in plain}, "full": gid} for gid in plain.get("full", [])]
+    feet = variants.get("feet")
+    return [{**b, "feet": f} for f in feet for b in base] if feet else base
 
 
 def measure(look: Path, frame_step: int = 1) -> dict:
@@ -115,42 +120,48 @@ def measure(look: Path, frame_step: int = 1) -> dict:
     anim = base.GetPrimAtPath(f"{name}/Character/Animations/arms_raise")
     times = list(anim.GetAttribute("rotations").GetTimeSamples())[::frame_step]
     frames = [("rest", Usd.TimeCode.Default())] + [("arms_raise", t) for t in times]
-    garment_paths: dict[str, str] = {}
     tris: dict[str, np.ndarray] = {}
-    posed: dict[str, list[np.ndarray]] = {}
-    body_posed: list[np.ndarray] = []
+    posed: dict[tuple[str, str], list[np.ndarray]] = {}  # (garment, shoe worn) → its points per frame
+    body_posed: dict[str, list[np.ndarray]] = {}  # shoe worn → the skin per frame (lifted with the shoe)
     body_tris = None
-    for r, selection in enumerate(rounds(variants)):
+    for selection in rounds(variants):
+        shoe = selection.get("feet", "none")
         for f, (clip, t) in enumerate(frames):
             stage = prepare_stage(look, clip=clip, variants=selection)
             if body_tris is None:
                 skin = next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh) and p.GetName() in ("Stitched", "Skin"))
                 skin_path, body_tris = str(skin.GetPath()), _triangles(UsdGeom.Mesh(skin))
             points = skinned_points(stage, t)
-            if r == 0:
-                body_posed.append(points[skin_path])
+            body_posed.setdefault(shoe, [None] * len(frames))[f] = points[skin_path]
             for slot, gid in selection.items():
                 if gid == "none":
                     continue
                 path = f"{name}/Character/Garments/{slot}/{gid}/Cloth"
-                if gid not in garment_paths:
-                    garment_paths[gid] = path
+                if gid not in tris:
                     tris[gid] = _triangles(UsdGeom.Mesh(stage.GetPrimAtPath(path)))
-                posed.setdefault(gid, [None] * len(frames))[f] = points[path]
+                posed.setdefault((gid, shoe), [None] * len(frames))[f] = points[path]
     catalogue = {info.id: info for info in list_garments()}
-    infos = {gid: catalogue[gid] for gid in garment_paths}
-    in_body = {gid: [inside_share(pts, body_posed[f], body_tris) for f, pts in enumerate(posed[gid])] for gid in posed}
-    pairs = {}
-    for gid, info in infos.items():
-        for inner in beneath(info, list(infos.values())):
-            pairs[(gid, inner.id)] = [inside_share(posed[gid][f], posed[inner.id][f], tris[inner.id],
-                                                   shell=True) for f in range(len(frames))]
-    soles = {gid: [float(p[:, 1].min()) for p in posed[gid]] for gid, info in infos.items() if info.slot == "feet"}
+    infos = {gid: catalogue[gid] for gid in tris}
+    in_body = {key: [inside_share(pts, body_posed[key[1]][f], body_tris) for f, pts in enumerate(v)]
+               for key, v in posed.items()}
+    pairs = {}  # (outer, inner, shoe) → share per frame; shoes count as inner to the garments they meet
+    for (gid, shoe) in posed:
+        info = infos[gid]
+        inner = [o.id for o in beneath(info, list(infos.values()))]
+        if shoe != "none" and info.slot not in ("feet", "outer"):
+            inner.append(shoe)
+        for other in inner:
+            under = posed[(other, shoe)]
+            pairs[(gid, other, shoe)] = [inside_share(posed[(gid, shoe)][f], under[f], tris[other], shell=True)
+                                         for f in range(len(frames))]
+    soles = {gid: [float(p[:, 1].min()) for p in v] for (gid, _), v in posed.items() if infos[gid].slot == "feet"}
     combos = []
     for selection in combinations(variants):
+        shoe = selection.get("feet", "none")
         worn = [g for g in selection.values() if g != "none"]
-        body_worst = max((max(in_body[g]) for g in worn), default=0.0)
-        layer_worst = max((max(pairs[(a, b)]) for a in worn for b in worn if (a, b) in pairs), default=0.0)
+        body_worst = max((max(in_body[(g, shoe)]) for g in worn), default=0.0)
+        layer_worst = max((max(pairs[(a, b, shoe)]) for a in worn for b in worn if (a, b, shoe) in pairs),
+                          default=0.0)
         combos.append({"outfit": selection, "inside_body": body_worst, "inside_beneath": layer_worst,
                        "ok": body_worst <= INSIDE_SHARE and layer_worst <= INSIDE_SHARE})
     # the shortcut holds: a whole composed outfit skins each garment as it was skinned alone
@@ -161,11 +172,19 @@ def measure(look: Path, frame_step: int = 1) -> dict:
         for slot, gid in selection.items():
             if gid != "none":
                 drift = max(drift, float(np.abs(points[f"{name}/Character/Garments/{slot}/{gid}/Cloth"]
-                                                - posed[gid][-1]).max()))
+                                                - posed[(gid, selection.get("feet", "none"))][-1]).max()))
+
+    def worst(values: dict) -> dict:
+        out: dict = {}
+        for key, v in values.items():
+            label = key[0] if len(key) == 2 else f"{key[0]}>{key[1]}"
+            out[label] = max(out.get(label, 0.0), max(v))
+        return out
+
     return {"frames": len(frames), "combinations": combos, "composed_drift_m": drift,
-            "inside_body": {g: max(v) for g, v in in_body.items()},
-            "inside_body_rest": {g: v[0] for g, v in in_body.items()},
-            "inside_beneath": {f"{a}>{b}": max(v) for (a, b), v in pairs.items()},
+            "inside_body": worst(in_body),
+            "inside_body_rest": {g: max(v[0] for (h, _), v in in_body.items() if h == g) for g in infos},
+            "inside_beneath": worst(pairs),
             "soles_m": {g: {"rest": v[0], "min": min(v), "max": max(v)} for g, v in soles.items()}}
 
 

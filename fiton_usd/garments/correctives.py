@@ -167,7 +167,9 @@ def corrective_shapes(fitted: FittedGarment, keys: list[KeyPose], colliders: lis
         ids = np.flatnonzero(length > MIN_OFFSET_M)
         linear = _blended_linear(fitted.joint_indices[ids], fitted.joint_weights[ids], transforms)
         offsets = np.linalg.solve(linear, moved[ids][:, :, None])[:, :, 0]
+        shown = posed.copy()  # what the sparse shape gives: pushes under MIN_OFFSET_M are dropped
+        shown[ids] = pushed[ids]
         out.append(PoseCorrective(key=key, indices=ids.astype(np.int32), offsets=offsets.astype(np.float32),
-                                  posed=pushed, pushed_share=float(len(ids) / max(len(rest), 1)),
+                                  posed=shown, pushed_share=float(len(ids) / max(len(rest), 1)),
                                   max_push_m=float(length.max(initial=0.0))))
     return out

@@ -159,15 +159,14 @@ def read_stage(stage, time=None) -> list[RenderMesh]:
     from pxr import Usd, UsdGeom
 
     from ..usd.avatar import vertex_normals
-    from ..usd.look import push_out_posed_garments
     from ..usd.skel import skel_roots, skinned_points
 
     if not skel_roots(stage):
         raise InputError(f"{stage.GetRootLayer().identifier}: the stage has no SkelRoot; "
                          "fiton render draws avatar assets (write one with `fiton avatar`)")
     code = Usd.TimeCode.Default() if time is None else Usd.TimeCode(time)
-    # posed garments: out of the body and of the layers under them, as the skinning step asks
-    points = push_out_posed_garments(stage, skinned_points(stage, code))
+    # drawn as every client composes it: garments keep out of the body by the look's pose correctives
+    points = skinned_points(stage, code)
     meshes = []
     for path, pts in points.items():
         prim = stage.GetPrimAtPath(path)

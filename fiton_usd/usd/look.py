@@ -53,7 +53,7 @@ from .outputs import layer_kind, stage_dependencies, usd_write_errors
 log = logging.getLogger(__name__)
 
 __all__ = ["read_body", "write_look", "fitted_layer_path", "LOOK_SLOTS", "NO_GARMENT", "look_variants",
-           "push_out_posed_garments"]
+           "skin_mesh_path"]
 
 #: Variant sets of a look, strongest first: ``full`` must beat ``top`` and ``bottom``.
 LOOK_SLOTS = ("full", "outer", "top", "bottom", "feet")
@@ -365,7 +365,8 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
                out_path: str | Path, *, name: str | None = None,
                assets: Mapping[str, str | Path] | None = None, catalog: str | Path | None = None,
                default: Mapping[str, str] | None = None, colours: Mapping[str, Iterable[float]] | None = None,
-               record: Mapping | None = None, force: bool = False) -> Path:
+               record: Mapping | None = None, over_variant: Mapping[str, Mapping[str, np.ndarray]] | None = None,
+               force: bool = False) -> Path:
     """Write the look stage ``out_path`` (see the module docstring) and return it.
 
     Args:
@@ -381,6 +382,8 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
         colours: garment id → linear RGB: the fabric's ``diffuseColor``, authored in the
             garment's variant (a tint read from a photo).
         record: more metadata for ``customLayerData.fiton`` (e.g. ``outfit``, the photo's reading).
+        over_variant: garment id → {other garment id → its points ``(V, 3)`` while the first is
+            worn}: authored in the first garment's variant (the trousers' hems out over each shoe).
         force: replace whatever is at ``out_path`` (by the output policy of
             :mod:`fiton_usd._atomic`, a look fiton wrote is replaced without it).
 
@@ -472,6 +475,24 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
             if lift > 0:  # shoes: their soles, not the bare feet, stand on the floor
                 _author_lift(_child(variant, "Character"), lift)
                 figures[gid]["floor_lift_m"] = round(lift, 5)
+            for other, points in (over_variant or {}).get(gid, {}).items():
+                # another garment reshaped while this one is worn (trouser hems over the shoes): a
+                # reference on its Cloth, stronger than the one its own variant puts on its parent
+                other_slot = next(s for s, items in groups.items() if other in [g.garment.info.id for g in items])
+                other_fit = next(g for g in groups[other_slot] if g.garment.info.id == other)
+                data = _child(_child(_child(fitted_layer.pseudoRoot, slot), gid), f"Over_{other}")
+                points = np.asarray(points, dtype=np.float32)
+                _attr(data, "points", Sdf.ValueTypeNames.Point3fArray, Vt.Vec3fArray.FromNumpy(points))
+                _attr(data, "normals", Sdf.ValueTypeNames.Normal3fArray,
+                      Vt.Vec3fArray.FromNumpy(vertex_normals(points, np.asarray(other_fit.garment.mesh.triangles))),
+                      interpolation=UsdGeom.Tokens.vertex)
+                lo, hi = points.min(axis=0), points.max(axis=0)
+                _attr(data, "extent", Sdf.ValueTypeNames.Float3Array,
+                      Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]))
+                cloth = _child(_child(_child(_child(_child(variant, "Character"), "Garments"), other_slot), other),
+                               "Cloth")
+                cloth.referenceList.Prepend(Sdf.Reference(f"./{fitted_path.name}", data.path))
+                figures[gid].setdefault("reshapes", []).append(other)
         root.variantSelections[slot] = selection[slot]
     keys = [c.key for items in groups.values() for f in items for c in f.correctives]
     keys = list({k.name: k for k in keys}.values())
@@ -510,53 +531,3 @@ def _author_lift(character: Sdf.PrimSpec, lift: float) -> None:
     _attr(character, "xformOp:translate:floorLift", Sdf.ValueTypeNames.Double3, Gf.Vec3d(0.0, lift, 0.0))
     _attr(character, "xformOpOrder", Sdf.ValueTypeNames.TokenArray, Vt.TokenArray(["xformOp:translate:floorLift"]),
           uniform=True)
-
-
-def _garment_layer(prim) -> int | None:
-    """The layer order of the garment ``prim`` belongs to, or None when it is not part of a garment."""
-    while prim and not prim.IsPseudoRoot():
-        attr = prim.GetAttribute("fiton:garment:layerOrder")
-        if attr and attr.HasAuthoredValue():
-            return int(attr.Get())
-        prim = prim.GetParent()
-    return None
-
-
-def _triangles(mesh) -> np.ndarray:
-    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(), dtype=np.int64)
-    flat = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(), dtype=np.int64)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    fans = [np.stack([flat[starts[counts > k]], flat[starts[counts > k] + k - 1], flat[starts[counts > k] + k]], 1)
-            for k in range(2, int(counts.max(initial=3)))]
-    return np.concatenate(fans) if fans else np.zeros((0, 3), dtype=np.int64)
-
-
-def push_out_posed_garments(stage: Usd.Stage, points: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Posed garment points pushed out of the posed body and of the layers under them (inner layers first).
-
-    ``points`` is what ``usd.skel.skinned_points`` returns (prim path → world points);
-    garment meshes (under a prim with ``fiton:garment:layerOrder``) are replaced by
-    their corrected points, everything else is returned as it was. The body is the
-    largest visible mesh under ``Body``. Without garments or body: unchanged.
-    """
-    from ..garments.skinning import push_out_layers
-
-    body, garments = None, []
-    for path, pts in points.items():
-        prim = stage.GetPrimAtPath(path)
-        if UsdGeom.Imageable(prim).ComputeVisibility() == UsdGeom.Tokens.invisible:
-            continue
-        layer = _garment_layer(prim)
-        if layer is not None:
-            garments.append((layer, path))
-        elif "/Body/" in path and (body is None or len(pts) > len(points[body])):
-            body = path
-    if body is None or not garments:
-        return points
-    garments.sort()
-    layers = [(points[path], _triangles(UsdGeom.Mesh(stage.GetPrimAtPath(path)))) for _, path in garments]
-    pushed = push_out_layers(layers, points[body], _triangles(UsdGeom.Mesh(stage.GetPrimAtPath(body))))
-    out = dict(points)
-    for (_, path), pts in zip(garments, pushed, strict=True):
-        out[path] = pts
-    return out
