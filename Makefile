@@ -36,7 +36,7 @@ demo: setup
 	$(BIN)/fiton render renders/demo/Ada/Ada.usda --turntable 8 --size 384x512 --spp 16 --denoise --out renders/demo/ada_turntable
 	$(BIN)/fiton hair list
 	$(BIN)/fiton garment list
-	$(BIN)/fiton dress renders/demo/Sample/Sample.usda --garments tshirt,trousers,jacket --out renders/demo/looks/Sample.usda
+	$(BIN)/fiton dress renders/demo/Sample/Sample.usda --garments tshirt,longsleeve,trousers,shorts,skirt,dress,jacket,shoes01,shoes02,shoes03 --out renders/demo/looks/Sample.usda
 	$(BIN)/fiton validate renders/demo/looks/Sample.usda
 	$(BIN)/fiton render renders/demo/looks/Sample.usda --clip rest --variant outer=none --size 384x512 --spp 16 --denoise --out renders/demo/look
 	$(BIN)/fiton render renders/demo/looks/Sample.usda --clip rest --all-variants --size 192x256 --spp 8 --out renders/demo/outfits
@@ -68,6 +68,7 @@ eval: setup setup-bpy
 	$(BIN)/python tools/eval_photo.py --cases 20 --dressed-cases 40 || status=1; \
 	$(BIN)/python tools/eval_garments.py --shapes 5 || status=1; \
 	$(BIN)/python tools/eval_hair_clips.py || status=1; \
+	$(BIN)/python tools/eval_wardrobe.py --frame-step 2 || status=1; \
 	$(BIN)/python -m pytest -q -m slow -p no:cacheprovider || status=1; \
 	FITON_FUZZ=eval $(BIN)/python -m pytest -q tests/test_fuzz_readers.py -p no:cacheprovider --hypothesis-show-statistics || status=1; \
 	exit $$status

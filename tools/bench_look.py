@@ -12,7 +12,13 @@ files' sizes and the median time to open and read it (``read_garment``: compose 
 stage, read points, triangles, UVs and the learned correction), and the median time
 to open the look and read every garment mesh's points.
 
-Usage: python tools/bench_look.py [--switches N] [--repeat N] [--catalog DIR] [--keep DIR]
+Then a real wardrobe (``fiton dress`` as a user runs it, a fresh process each time, on a
+head-stitched avatar of a non-default body): the demo's 3-garment look (tshirt, trousers,
+jacket) against the 7-garment wardrobe of the whole catalogue (target: ≤ 2× its time), run
+alternately and their medians compared, and variant switches of every slot of the wardrobe
+look (target: ≤ 50 ms median).
+
+Usage: python tools/bench_look.py [--switches N] [--repeat N] [--catalog DIR] [--keep DIR] [--dress-runs N]
 """
 
 from __future__ import annotations
@@ -135,12 +141,62 @@ def bench_catalog(catalog: Path, repeat: int) -> None:
           f"{np.median(reads):.1f} ms")
 
 
+#: The demo's look, and the catalogue's seven garments.
+DEMO_LOOK = ("tshirt", "trousers", "jacket")
+WARDROBE = ("tshirt", "longsleeve", "trousers", "shorts", "skirt", "dress", "jacket")
+#: The wardrobe's body: taller and broader than the template, inside the garments' trained range.
+WARDROBE_SHAPE = (0.3, 0.8, -0.4)
+
+
+def bench_wardrobe(folder: Path, runs: int, switches: int) -> None:
+    """Time `fiton dress` of the demo look against the wardrobe (alternately), then switches on the wardrobe."""
+    import subprocess
+
+    from pxr import Usd, UsdGeom
+
+    from fiton_usd.pipeline import AvatarRequest, make_avatar
+    from fiton_usd.usd.look import look_variants
+    from fiton_usd.usd.stage import open_stage
+
+    avatar = write_avatar(make_avatar(AvatarRequest(name="Wren", shape=np.array(WARDROBE_SHAPE), head="open-head",
+                                                    texture_size=256)), folder / "Wren", force=True)
+    fiton = str(Path(sys.executable).with_name("fiton"))
+    seconds: dict[str, list[float]] = {"look": [], "wardrobe": []}
+    for _ in range(runs):
+        for label, garments in (("look", DEMO_LOOK), ("wardrobe", WARDROBE)):
+            t0 = time.perf_counter()
+            subprocess.run([fiton, "dress", str(avatar), "--garments", ",".join(garments), "--out",
+                            str(folder / "looks" / f"{label}.usda"), "--force"], check=True, capture_output=True)
+            seconds[label].append(time.perf_counter() - t0)
+    look, wardrobe = (float(np.median(seconds[k])) for k in ("look", "wardrobe"))
+    print(f"fiton dress, {runs} runs each, alternately: the demo's {len(DEMO_LOOK)}-garment look median {look:.1f} s, "
+          f"the {len(WARDROBE)}-garment wardrobe {wardrobe:.1f} s: {wardrobe / look:.2f}× (target <= 2×)")
+    path = folder / "looks" / "wardrobe.usda"
+    stage = open_stage(path)
+    sets = stage.GetDefaultPrim().GetVariantSets()
+    choices = [(slot, v) for slot, names in look_variants(stage).items() for v in names]
+    rng = np.random.default_rng(0)
+    ms = []
+    for k in rng.integers(len(choices), size=switches):
+        slot, value = choices[k]
+        t0 = time.perf_counter()
+        with Usd.EditContext(stage, stage.GetSessionLayer()):
+            sets.GetVariantSet(slot).SetVariantSelection(value)
+        for prim in stage.Traverse():
+            if prim.IsA(UsdGeom.Mesh):
+                UsdGeom.Mesh(prim).GetPointsAttr().Get()
+        ms.append(1000 * (time.perf_counter() - t0))
+    print(f"wardrobe variant switch (any slot) + recompose + read points: median {np.median(ms):.1f} ms, worst "
+          f"{max(ms):.1f} ms over {switches} switches (target <= 50 ms median)")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--switches", type=int, default=50, help="variant switches timed")
     parser.add_argument("--keep", help="write the avatar, catalogue and look here (default: a temporary folder)")
     parser.add_argument("--repeat", type=int, default=7, help="timed opens per asset (the median is printed)")
+    parser.add_argument("--dress-runs", type=int, default=3, help="timed `fiton dress` runs of each look (0: skip)")
     parser.add_argument("--catalog", type=Path, default=None,
                         help="catalogue whose assets' reads are timed (default: the repository's catalog/)")
     args = parser.parse_args(argv)
@@ -155,6 +211,8 @@ def main(argv=None) -> int:
         ms = median_ms(lambda: open_and_read(look), args.repeat)
         print(f"look open + read every mesh's points: median {ms:.1f} ms")
         bench_catalog(args.catalog or catalog_dir(), args.repeat)
+        if args.dress_runs > 0:
+            bench_wardrobe(folder / "wardrobe", args.dress_runs, args.switches)
         if args.keep:
             print(f"kept {look}")
     return 0

@@ -188,6 +188,30 @@ def measure(look: Path, frame_step: int = 1) -> dict:
             "soles_m": {g: {"rest": v[0], "min": min(v), "max": max(v)} for g, v in soles.items()}}
 
 
+def envelope_ease(avatar: Path, fitted: dict) -> dict:
+    """What fitting the jacket over every inner option costs: its distance from the skin, enveloped and not.
+
+    The jacket of the wardrobe (over the t-shirt, long sleeve, trousers, shorts, skirt and
+    dress) against the jacket of the demo's look (over the t-shirt and trousers only): the
+    median and 95th-percentile distance of its vertices from the skin, and how far it moved.
+    """
+    from fiton_usd.garments.collision import BodyCollider
+    from fiton_usd.garments.fit import fit_garment
+    from fiton_usd.usd.look import read_body
+
+    if not {"jacket", "tshirt", "trousers"} <= set(fitted):
+        return {}
+    body = read_body(avatar)
+    alone = fit_garment(fitted["jacket"].garment, body, under=[fitted["tshirt"], fitted["trousers"]])
+    skin = BodyCollider(body.points, body.triangles)
+    wide = skin.signed_distance(np.asarray(fitted["jacket"].points, dtype=np.float64))[0]
+    narrow = skin.signed_distance(np.asarray(alone.points, dtype=np.float64))[0]
+    moved = np.linalg.norm(np.asarray(fitted["jacket"].points, np.float64) - alone.points, axis=1)
+    return {"enveloped_mm": [round(1000 * float(np.percentile(wide, q)), 1) for q in (50, 95)],
+            "over_tshirt_trousers_mm": [round(1000 * float(np.percentile(narrow, q)), 1) for q in (50, 95)],
+            "moved_mm": [round(1000 * float(np.percentile(moved, q)), 1) for q in (50, 95, 100)]}
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     if args.frame_step < 1:
@@ -212,8 +236,10 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         result = dress(DressRequest(avatar=root, garments=tuple(ids), out=folder / "looks" / "Wren.usda", force=True))
         dress_s = time.perf_counter() - t0
+        ease = envelope_ease(root, {f.garment.info.id: f for f in result.fitted})
         t0 = time.perf_counter()
         figures = measure(result.look, args.frame_step)
+        figures["envelope_ease"] = ease
         figures |= {"garments": ids, "shape": shape.tolist(), "dress_s": dress_s,
                     "measure_s": time.perf_counter() - t0, "warnings": result.warnings}
     combos = figures["combinations"]
@@ -239,6 +265,13 @@ def main(argv=None) -> int:
               f"> 1 mm inside, body and layer beneath); worst {worst['outfit']}: body "
               f"{100 * worst['inside_body']:.2f} %, beneath {100 * worst['inside_beneath']:.2f} %")
         print(f"  composed outfits skin each garment as alone: max drift {1000 * figures['composed_drift_m']:.3f} mm")
+        ease = figures["envelope_ease"]
+        if ease:
+            narrow = ease["over_tshirt_trousers_mm"]
+            print(f"  the jacket over every inner option: {ease['enveloped_mm'][0]} mm from the skin (median; p95 "
+                  f"{ease['enveloped_mm'][1]}), over the t-shirt and trousers only {narrow[0]} mm (p95 {narrow[1]}); "
+                  "moved by the envelope: median "
+                  f"{ease['moved_mm'][0]} mm, p95 {ease['moved_mm'][1]}, max {ease['moved_mm'][2]}")
         for w in figures["warnings"]:
             print(f"  warning: {w}")
     return 0 if not failed and soles_ok and figures["composed_drift_m"] < 1e-6 else 1
