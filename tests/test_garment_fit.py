@@ -81,7 +81,7 @@ SURFACE_MEDIAN_MM = 15.0
 def test_surface_fit_follows_the_drape_on_other_bodies(shorts, shape):
     body = body_of_shape(shape)
     reference = fit_garment(shorts, body, method="drape")
-    fitted = fit_garment(shorts, body, method="surface")
+    fitted = fit_garment(shorts, body, method="surface", fallback=False)
     error_mm = np.linalg.norm(fitted.points - reference.points, axis=1) * 1000
     unfitted_mm = np.linalg.norm(shorts.mesh.points - reference.points, axis=1) * 1000
     assert np.median(error_mm) <= SURFACE_MEDIAN_MM
@@ -90,7 +90,7 @@ def test_surface_fit_follows_the_drape_on_other_bodies(shorts, shape):
 
 
 def test_fitted_weights_are_normalised_and_follow_the_legs(shorts):
-    fitted = fit_garment(shorts, body_of_shape(SHAPES[0]), method="surface")
+    fitted = fit_garment(shorts, body_of_shape(SHAPES[0]), method="surface", fallback=False)
     np.testing.assert_allclose(fitted.joint_weights.sum(axis=1), 1.0, atol=1e-5)
     assert fitted.joint_weights.min() >= 0
     names = [fitted.joint_names[j] for j in fitted.joint_indices[:, 0]]
@@ -115,8 +115,8 @@ def test_an_avatar_skin_in_another_vertex_order_gets_the_same_fit(shorts):
     inverse = np.argsort(order)
     shuffled = replace(body, points=body.points[order], triangles=inverse[body.triangles],
                        joint_indices=body.joint_indices[order], joint_weights=body.joint_weights[order])
-    a = fit_garment(shorts, body, method="surface")
-    b = fit_garment(shorts, shuffled, method="surface")
+    a = fit_garment(shorts, body, method="surface", fallback=False)
+    b = fit_garment(shorts, shuffled, method="surface", fallback=False)
     np.testing.assert_allclose(b.points, a.points, atol=1e-4)
 
 
@@ -136,7 +136,7 @@ def test_a_correction_learned_from_drapes_off_the_transfer_by_a_linear_field_is_
     # the surface fit adds it to its transfer (without a relax, only pushed out of the body)
     shape = np.array([0.7, -0.4])
     body = body_of_shape(shape)
-    corrected = fit_garment(replace(shorts, correction=correction), body, relax_steps=0)
+    corrected = fit_garment(replace(shorts, correction=correction), body, relax_steps=0, check=False)
     expected = transfer_to_body(shorts, body)[0] + mean + np.tensordot(shape, slope, axes=1)
     expected = push_out(expected, BodyCollider(body.points, body.triangles),
                         shorts.fabric.thickness + COLLISION_CLEARANCE)
@@ -192,8 +192,8 @@ def test_surface_fit_with_a_learned_correction_is_within_10_mm_of_the_drape(shor
     for shape in sample_wearer_shapes(np.random.default_rng(2027), 2, dims=4):
         body = body_of_shape(shape)
         reference = fit_garment(garment, body, method="drape").points
-        error_mm = np.linalg.norm(fit_garment(garment, body).points - reference, axis=1) * 1000
-        plain_mm = np.linalg.norm(fit_garment(shorts, body).points - reference, axis=1) * 1000
+        error_mm = np.linalg.norm(fit_garment(garment, body, fallback=False).points - reference, axis=1) * 1000
+        plain_mm = np.linalg.norm(fit_garment(shorts, body, fallback=False).points - reference, axis=1) * 1000
         assert np.median(error_mm) <= 10.0
         assert np.median(error_mm) < np.median(plain_mm)  # the correction is what gets it there
 

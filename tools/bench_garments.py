@@ -49,7 +49,8 @@ def main(argv: list[str] | None = None) -> int:
         row = {"vertices": len(garment.mesh.points), "binding_once_s": time.perf_counter() - started}
         methods = ["surface"] + (["regression"] if garment.regression else [])
         for method in methods:
-            times = [fit_garment(garment, body, method=method).figures["fit_seconds"] for _ in range(args.repeat)]
+            times = [fit_garment(garment, body, method=method, fallback=False).figures["fit_seconds"]
+                     for _ in range(args.repeat)]
             row[f"{method}_s"] = float(np.median(times))
         if not args.no_drape:
             row["drape_s"] = fit_garment(garment, body, method="drape").figures["fit_seconds"]

@@ -119,9 +119,9 @@ def main(argv: list[str] | None = None) -> int:
                 drape_s.append(seconds)
             for m in methods:
                 if m == UNCORRECTED:
-                    fitted = fit_garment(replace(garment, correction=None), body, method="surface")
+                    fitted = fit_garment(replace(garment, correction=None), body, method="surface", fallback=False)
                 else:
-                    fitted = fit_garment(garment, body, method=m)
+                    fitted = fit_garment(garment, body, method=m, fallback=False)
                 d = np.linalg.norm(fitted.points.astype(np.float64) - reference, axis=1) * 1000
                 per[m]["err"].append(np.median(d))
                 per[m]["p95"].append(np.percentile(d, 95))

@@ -154,17 +154,18 @@ def inside_fraction(points: np.ndarray, collider, depth: float = INSIDE_DEPTH) -
 
 
 def _collider(body: BodySurface, under):
-    """The body and the inner layers ``under`` as one collision surface."""
-    from .collision import BodyCollider
+    """The body and the inner layers ``under`` as one solid (:class:`~.collision.UnionCollider`).
 
-    vertices = [body.points]
-    triangles = [body.triangles]
-    offset = len(body.points)
-    for inner in under:
-        vertices.append(np.asarray(inner.points, dtype=np.float64))
-        triangles.append(inner.garment.mesh.triangles + offset)
-        offset += len(inner.points)
-    return BodyCollider(np.concatenate(vertices), np.concatenate(triangles))
+    Each inner garment is a shell (``BodyCollider(shell=True)``): past its hems a point is
+    over the body, not inside the garment.
+    """
+    from .collision import BodyCollider, UnionCollider
+
+    skin = BodyCollider(body.points, body.triangles)
+    if not under:
+        return skin
+    return UnionCollider([skin, *(BodyCollider(np.asarray(inner.points, dtype=np.float64), inner.garment.mesh.triangles,
+                                               shell=True) for inner in under)])
 
 
 @functools.lru_cache(maxsize=16)
@@ -469,6 +470,19 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
         quality = _check(garment, points)
         figures["requested_method"] = method
         warnings: list[str] = []
+        in_range = trained is None or trained.in_range
+        steps = relax_steps if relax_steps is not None else (
+            garment.correction.relax_steps if garment.correction is not None else SURFACE_RELAX_STEPS)
+        if not quality.passed and fallback and method == "surface" and in_range and steps < SURFACE_RELAX_STEPS:
+            # first the cheap remedy: a longer relax spreads a local over-stretch (a jacket's hem pushed
+            # out over a dress's flare: 2 torn edges after 0 steps, none after 8) before a 20-130 s drape
+            relaxed = _place(garment, body, method, collider, SURFACE_RELAX_STEPS, limit, time.perf_counter())
+            relaxed_quality = _check(garment, relaxed[0])
+            if relaxed_quality.passed:
+                points, indices, weights = relaxed[:3]
+                figures.update(relaxed[3], fit_seconds=figures["fit_seconds"] + relaxed[3]["fit_seconds"],
+                               relaxed_longer=SURFACE_RELAX_STEPS)
+                quality = relaxed_quality
         failed = not quality.passed
         if fallback and method != "drape" and ((trained is not None and not trained.in_range) or failed):
             reason = (trained.outside[0] if trained is not None and not trained.in_range else
