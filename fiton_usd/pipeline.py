@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import logging
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,7 +35,9 @@ log = logging.getLogger(__name__)
 
 __all__ = ["BuildRequest", "BuildResult", "build", "write_build", "DEFAULT_HEAD", "AvatarRequest", "make_avatar",
            "CompareRequest", "CompareResult", "compare", "compare_inputs", "write_compare", "read_fit_camera",
-           "HairAssetRequest", "HairAsset", "build_hair_assets", "DressRequest", "DressResult", "dress"]
+           "photo_match",
+           "HairAssetRequest", "HairAsset", "build_hair_assets", "DressRequest", "DressResult", "dress",
+           "dress_build", "LOOK_SUFFIX", "LIKE_SKIN_MISMATCH_DE"]
 
 #: The head :func:`build` stitches unless told otherwise: the paper's personalised head.
 DEFAULT_HEAD = "open-head"
@@ -60,6 +63,8 @@ class BuildRequest:
         age_years: the person's known age (sets the body's phenotype).
         hair: ``auto`` (the style and colour read from the photo), ``none`` (bald), or a catalogue
             hairstyle id (``fiton hair list``) in the photo's colour.
+        dress: read the photo's outfit (:func:`~fiton_usd.fit.outfit.read_outfit`) into ``fit.json``'s
+            ``outfit``; :func:`dress_build` then writes the matched look beside the avatar.
     """
 
     photo: Path
@@ -75,6 +80,7 @@ class BuildRequest:
     weight_kg: float | None = None
     age_years: float | None = None
     hair: str = "auto"
+    dress: bool = False
 
     @property
     def inputs(self) -> list[Path]:
@@ -232,6 +238,36 @@ def _photo_hair(request: BuildRequest, model, shape: np.ndarray, avatar, obs, sk
     return grown, style, record, warnings
 
 
+#: The photo-matched look's file beside the avatar: ``<folder>/<Name>.look.usda``.
+LOOK_SUFFIX = ".look.usda"
+#: ``--like``: a photo whose person's skin albedo is further than this (ΔE2000) from the avatar's
+#: (``fit.json``'s ``skin``) is warned about as another person's. Two photos of one person in the
+#: synthetic set's lights differ by under 5 (the skin estimate's median error, tools/eval_photo.py).
+LIKE_SKIN_MISMATCH_DE = 10.0
+
+
+def _read_photo_outfit(obs, gain) -> tuple[object | None, list[str]]:
+    """The outfit read from an observation (:func:`~fiton_usd.fit.outfit.read_outfit`), and warnings (no mask: none)."""
+    from .fit.outfit import read_outfit
+    from .usd.garment import list_garments
+
+    if obs.mask is None:
+        return None, ["no outfit read: the photo has no person mask (give --mask or install the detector)"]
+    reading = read_outfit(obs.photo.pixels, list_garments(), keypoints=obs.keypoints, person_mask=obs.mask,
+                          face_landmarks=obs.face, gain=gain)
+    return reading, [f"outfit: {w}" for w in reading.warnings]
+
+
+def _outfit_selection(outfit: dict, ids) -> tuple[dict, dict]:
+    """A reading's (``OutfitReading.as_dict()``) default selection (slot → id or ``none``) and tints among ``ids``."""
+    from .fit.outfit import SLOTS
+
+    default = {slot: (gid if gid in ids else "none") for slot, gid in outfit["choice"].items()
+               if slot in SLOTS and slot != "feet"}  # feet are not read: the look's own default shoe
+    colours = {gid: tuple(c) for gid, c in outfit["tint_linear"].items() if gid in ids}
+    return default, colours
+
+
 def build(request: BuildRequest) -> BuildResult:
     """One photo to an avatar: capture, body fit, face fit and texture, head stitch (see the module docstring).
 
@@ -313,6 +349,11 @@ def build(request: BuildRequest) -> BuildResult:
         avatar.hair, avatar.hair_selection, hair_record, hair_warnings = _photo_hair(request, model, fit.shape,
                                                                                      avatar, obs, skin)
         timings["hair_s"] = time.perf_counter() - t3
+    outfit_record, outfit_warnings = None, []
+    if request.dress:  # the look itself needs the written avatar: dress_build writes it
+        reading, outfit_warnings = _read_photo_outfit(obs, skin.photo_gain_linear)
+        if reading is not None:
+            outfit_record = reading.as_dict() | {"look": f"{request.name}{LOOK_SUFFIX}"}
     # the overlay: the body posed by the photo clip, through the reported camera
     cam = Camera.from_opencv(fit.camera["K"], fit.camera["R"], fit.camera["t"], obs.photo.width, obs.photo.height)
     posed = model.forward(shape=fit.shape, pose=fit.pose, dtype=np.float64).vertices + fit.root_translation
@@ -338,7 +379,9 @@ def build(request: BuildRequest) -> BuildResult:
         "skin": {"albedo_srgb": list(skin.albedo_srgb), **skin.figures},
         "face_texture": texture_figures,
         "hair": hair_record,
-        "warnings": obs.warnings + person_warnings + fit.warnings + person.warnings + hair_warnings + cue_warnings,
+        "outfit": outfit_record,
+        "warnings": obs.warnings + person_warnings + fit.warnings + person.warnings + hair_warnings + cue_warnings
+        + outfit_warnings,
         "iterations": fit.iterations,
     }
     if face_fit is not None:
@@ -348,7 +391,7 @@ def build(request: BuildRequest) -> BuildResult:
                           "head_rotation_axis_angle": face_fit.rotation.tolist(),
                           "lips_apart": float(face_fit.lips_apart), "face_size_px": float(face_fit.face_size_px),
                           "landmark_residual_px_median": float(np.median(face_fit.residual_px))}
-    warnings = person_warnings + fit.warnings + person.warnings + hair_warnings + cue_warnings
+    warnings = person_warnings + fit.warnings + person.warnings + hair_warnings + cue_warnings + outfit_warnings
     for w in warnings:  # the capture's warnings were logged as it found them
         log.warning("%s", w)
     return BuildResult(avatar=avatar, fit=fit, face=face_fit, report=report, overlay=overlay, warnings=warnings)
@@ -378,6 +421,31 @@ def write_build(result: BuildResult, out_dir: str | Path, *, force: bool = False
         atomic_write_text(folder / "fit.json", json.dumps(report, indent=2) + "\n")
 
     return write_avatar(result.avatar, out_dir, extra=extra, force=force, inputs=inputs)
+
+
+def dress_build(result: BuildResult, root: str | Path, *, force: bool = False, progress=None) -> DressResult:
+    """The photo-matched look of a ``dress`` build, beside its written avatar ``root``: ``<Name>.look.usda``.
+
+    Every catalogue garment is fitted (each slot a variant set); the outfit read from the photo
+    (``fit.json``'s ``outfit``) is the default selection, its garments tinted with the photo's
+    colours, and the reading is kept in the look's ``customLayerData`` as ``outfit``.
+
+    Raises:
+        InputError: the build was not asked to dress (``BuildRequest.dress``), or read no outfit.
+    """
+    from .usd.garment import list_garments
+
+    outfit = result.report.get("outfit")
+    if not outfit:
+        raise InputError("this build has no outfit reading: build with dress=True (fiton build --dress) and a "
+                         "person mask")
+    root = Path(root)
+    ids = tuple(g.id for g in list_garments())
+    default, colours = _outfit_selection(outfit, ids)
+    name = result.avatar.name
+    return dress(DressRequest(avatar=root, garments=ids, out=root.parent / f"{name}{LOOK_SUFFIX}", name=name,
+                              default=default, colours=colours, record={"outfit": outfit}, force=force),
+                 progress=progress)
 
 
 # ------------------------------------------------------------------------------------ an avatar from parameters
@@ -491,6 +559,11 @@ class DressRequest:
         pose_correctives: bake per-pose corrective shapes that keep every garment outside the
             body and the layers beneath in every clip (``garments.correctives``).
         force: replace an output the policy would keep.
+        like: a photo whose outfit is matched (:func:`~fiton_usd.fit.outfit.read_outfit`): its
+            reading sets ``default`` and ``colours`` (given ones win) and goes into ``record`` as
+            ``outfit``; ``garments`` may then be empty (every catalogue garment). A photo of
+            another person than the avatar's (skin ΔE2000 over :data:`LIKE_SKIN_MISMATCH_DE`
+            against ``fit.json``'s) is warned about.
     """
 
     avatar: Path
@@ -504,6 +577,7 @@ class DressRequest:
     record: dict | None = None
     pose_correctives: bool = True
     force: bool = False
+    like: Path | None = None
 
 
 @dataclass
@@ -522,34 +596,41 @@ class DressResult:
 _OVER_SHOE_REACH_M = 0.04
 
 
-def _hems_over_shoes(infos, fitted: dict) -> dict[str, dict[str, np.ndarray]]:
-    """Per shoe, the garments it would poke through, reshaped over it: shoe id → {garment id → points}.
+def _hems_over_shoes(infos, fitted: dict) -> dict[str, dict]:
+    """Push the garments the look's shoes meet out of every one of them; return garment id → figures.
 
-    Shoes are fitted apart (``garments.wardrobe``): trousers are not fitted over every shoe, or a
-    barefoot avatar's hems would flare. Instead each shoe's variant carries the points of the
-    garments it meets, pushed out of it (their hems over the shoe's tongue and heel).
+    Shoes are fitted apart (``garments.wardrobe``), and a look cannot reshape the trousers
+    only while a given shoe is worn without speculative overs (dangling when the trousers are
+    not worn: the Omniverse validator's DanglingOverPrimChecker). So a hem is pushed out of
+    the union of the look's shoes: it falls over any of them, and stands off a bare ankle by
+    as much (``moved_mm`` in the look's figures).
     """
-    from .garments.collision import BodyCollider, push_out
+    from .garments.collision import BodyCollider, UnionCollider, push_out
     from .garments.fit import COLLISION_CLEARANCE
 
-    out: dict[str, dict[str, np.ndarray]] = {}
-    for shoe in (i for i in infos if i.slot == "feet"):
-        collider = BodyCollider(np.asarray(fitted[shoe.id].points, dtype=np.float64),
-                                fitted[shoe.id].garment.mesh.triangles, shell=True)
-        for info in infos:
-            if info.slot in ("feet", "outer"):
-                continue
-            fit = fitted[info.id]
-            points = np.asarray(fit.points, dtype=np.float64)
-            near = np.flatnonzero(collider.near(points, _OVER_SHOE_REACH_M))
-            if not len(near):
-                continue
-            distance = collider.signed_distance(points[near])[0]
-            near = near[distance > -_OVER_SHOE_REACH_M]  # deeper: the other side of the shoe, not its surface
-            moved = points.copy()
-            moved[near] = push_out(points[near], collider, fit.garment.fabric.thickness + COLLISION_CLEARANCE)
-            if np.abs(moved - points).max(initial=0.0) > 1e-4:
-                out.setdefault(shoe.id, {})[info.id] = moved
+    shoes = [BodyCollider(np.asarray(fitted[i.id].points, dtype=np.float64), fitted[i.id].garment.mesh.triangles,
+                          shell=True) for i in infos if i.slot == "feet"]
+    if not shoes:
+        return {}
+    union = UnionCollider(shoes)
+    out = {}
+    for info in infos:
+        if info.slot in ("feet", "outer"):
+            continue
+        fit = fitted[info.id]
+        points = np.asarray(fit.points, dtype=np.float64)
+        near = np.flatnonzero(union.near(points, _OVER_SHOE_REACH_M))
+        if not len(near):
+            continue
+        distance = union.signed_distance(points[near])[0]
+        near = near[distance > -_OVER_SHOE_REACH_M]  # deeper: the other side of a shoe, not its surface
+        moved = points.copy()
+        moved[near] = push_out(points[near], union, fit.garment.fabric.thickness + COLLISION_CLEARANCE)
+        shift = np.linalg.norm(moved - points, axis=1)
+        if shift.max(initial=0.0) > 1e-4:
+            fit.points = moved.astype(np.float32)
+            out[info.id] = {"vertices": int((shift > 1e-4).sum()), "moved_mm": round(1000 * float(shift.max()), 1)}
+            fit.figures["over_shoes"] = out[info.id]
     return out
 
 
@@ -562,7 +643,7 @@ def _pose_correctives(avatar: Path, body, infos, fitted: dict) -> None:
     from .garments.collision import BodyCollider, UnionCollider
     from .garments.correctives import corrective_shapes
     from .garments.fit import COLLISION_CLEARANCE
-    from .garments.wardrobe import beneath, fitting_order
+    from .garments.wardrobe import beneath, fitting_levels
     from .usd.skel import clip_key_poses
 
     started = time.perf_counter()
@@ -581,11 +662,11 @@ def _pose_correctives(avatar: Path, body, infos, fitted: dict) -> None:
             shells[gid, k] = BodyCollider(posed[gid][k], fitted[gid].garment.mesh.triangles, shell=True)
         return shells[gid, k]
 
-    for info in fitting_order(infos):
+    def correct(info) -> None:
         fit = fitted[info.id]
         inner = [o.id for o in beneath(info, infos)]
 
-        def collider(k: int, inner=inner):
+        def collider(k: int):
             return UnionCollider([skin(k), *(shell(o, k) for o in inner)]) if inner else skin(k)
 
         margin = fit.garment.fabric.thickness + COLLISION_CLEARANCE
@@ -594,8 +675,73 @@ def _pose_correctives(avatar: Path, body, infos, fitted: dict) -> None:
         fit.figures["pose_correctives"] = {
             "keys": len(keys), "shapes": sum(bool(len(c.indices)) for c in fit.correctives),
             "max_push_mm": round(1000 * max((c.max_push_m for c in fit.correctives), default=0.0), 2)}
+
+    with ThreadPoolExecutor(max_workers=_workers()) as pool:  # a level's garments side by side
+        for level in fitting_levels(infos):
+            list(pool.map(correct, level))
     log.info("pose correctives for %d garments over %d key poses in %.2f s", len(infos), len(keys),
              time.perf_counter() - started)
+
+
+def _like_garments(request: DressRequest) -> list[str]:
+    """Every catalogue garment the avatar can wear (shoes only on open-body's feet)."""
+    from .usd.garment import list_garments
+    from .usd.look import read_body
+
+    model = read_body(Path(request.avatar)).model
+    return [g.id for g in list_garments(request.catalog) if g.slot != "feet" or model == "open-body"]
+
+
+def _like_mismatch(avatar: Path, skin) -> tuple[dict, list[str]]:
+    """How far the ``--like`` photo's person is from the avatar's: the skin albedos' ΔE2000 (``fit.json``'s)."""
+    from .assemble.colour import delta_e2000, srgb_to_lab
+    from .jsonfile import read_json
+
+    report = avatar.parent / "fit.json"
+    if not report.is_file():
+        log.info("--like: %s has no fit.json beside it; the photo's person is not compared with the avatar's",
+                 avatar)
+        return {"compared": False}, []
+    fit = read_json(report, "fit report", "it must be the fit.json `fiton build` wrote beside the avatar")
+    albedo = (fit.get("skin") or {}).get("albedo_srgb") if isinstance(fit, dict) else None
+    if albedo is None:
+        return {"compared": False}, []
+    de = float(delta_e2000(srgb_to_lab(np.asarray(albedo, dtype=np.float64)),
+                           srgb_to_lab(np.asarray(skin.albedo_srgb, dtype=np.float64))))
+    figures = {"compared": True, "skin_delta_e2000": round(de, 2), "threshold": LIKE_SKIN_MISMATCH_DE,
+               "avatar_photo": fit.get("photo")}
+    if de <= LIKE_SKIN_MISMATCH_DE:
+        return figures, []
+    return figures, [f"--like: the photo's person seems another than the avatar's: their skin albedo is "
+                     f"ΔE2000 {de:.1f} from the avatar's (fit.json; over {LIKE_SKIN_MISMATCH_DE:g} is taken "
+                     "as another person); the outfit is matched all the same"]
+
+
+def _like_outfit(request: DressRequest, ids) -> tuple[dict, dict, dict, list[str]]:
+    """``--like``: the photo's outfit as the look's default selection, tints and record, and warnings."""
+    from .assemble.skin import estimate_skin
+    from .capture import observe
+
+    obs = observe(request.like)
+    skin = estimate_skin(obs.photo.pixels, face_landmarks=obs.face, keypoints=obs.keypoints, person_mask=obs.mask)
+    reading, warnings = _read_photo_outfit(obs, skin.photo_gain_linear)
+    mismatch, mismatch_warnings = _like_mismatch(Path(request.avatar), skin)
+    warnings += mismatch_warnings
+    if reading is None:
+        return {}, {}, {}, warnings
+    outfit = reading.as_dict() | {"photo": str(request.like), "mismatch": mismatch}
+    default, colours = _outfit_selection(outfit, ids)
+    return default, colours, {"outfit": outfit}, warnings
+
+
+#: Garments fitted at once (threads: numpy, scipy's trees and the relax release the GIL).
+FIT_WORKERS = 2
+
+
+def _workers() -> int:
+    import os
+
+    return max(1, min(FIT_WORKERS, os.cpu_count() or 1))
 
 
 def dress(request: DressRequest, progress=None) -> DressResult:
@@ -614,8 +760,8 @@ def dress(request: DressRequest, progress=None) -> DressResult:
     """
     from ._atomic import check_output_file
     from .garments.fit import METHODS, fit_garment
-    from .garments.wardrobe import beneath, default_outfit, fitting_order
-    from .usd.garment import get_garment
+    from .garments.wardrobe import beneath, default_outfit, fitting_levels, fitting_order
+    from .usd.garment import get_garments
     from .usd.look import check_look_path, read_body, write_look
     from .usd.outputs import layer_kind
 
@@ -623,6 +769,8 @@ def dress(request: DressRequest, progress=None) -> DressResult:
     if request.method not in METHODS:
         raise InputError(f"--method {request.method!r}: choose one of {', '.join(METHODS)}")
     ids = [str(g) for g in request.garments]
+    if not ids and request.like is not None:  # --like alone: the whole catalogue, the photo's outfit its default
+        ids = _like_garments(request)
     if not ids:
         raise InputError("--garments: give at least one catalogue garment id, e.g. tshirt,trousers")
     dupes = sorted({i for i in ids if ids.count(i) > 1})
@@ -632,35 +780,40 @@ def dress(request: DressRequest, progress=None) -> DressResult:
     check_output_file(out, "look", force=request.force, inputs=[avatar], recognise=layer_kind)  # before any work
     check_look_path(out)
     body = read_body(avatar)  # not an avatar: refused before any garment is fitted
-    loaded = {gid: get_garment(gid, request.catalog) for gid in ids}
+    loaded = get_garments(ids, request.catalog)  # the assets probed side by side
     infos = [loaded[g][0].info for g in ids]
     for info in infos:
         if info.slot == "feet" and body.model != "open-body":
             raise InputError(f"garment {info.id!r} (slot feet) is bound to open-body's feet; this avatar's body "
                              f"is {body.model!r}: leave the shoes out")
-    default = default_outfit(infos, request.default)
+    like_default, like_colours, like_record, warnings = ({}, {}, {}, []) if request.like is None else \
+        _like_outfit(request, ids)
+    default = default_outfit(infos, {**like_default, **(request.default or {})} or None)
+    colours = {**like_colours, **(request.colours or {})} or None
+    record = {**like_record, **(request.record or {})} or None
     fitted: dict[str, object] = {}
-    warnings: list[str] = []
+    with ThreadPoolExecutor(max_workers=_workers()) as pool:  # the garments of a level side by side
+        for level in fitting_levels(infos):
+            jobs = {info.id: pool.submit(fit_garment, loaded[info.id][0], body, method=request.method,
+                                         under=[fitted[o.id] for o in beneath(info, infos)]) for info in level}
+            fitted.update({gid: job.result() for gid, job in jobs.items()})
     for info in fitting_order(infos):
-        under = [fitted[o.id] for o in beneath(info, infos)]
-        fit = fit_garment(loaded[info.id][0], body, method=request.method, under=under)
-        fitted[info.id] = fit
-        warnings += [f"{info.id}: {w}" for w in fit.figures.get("warnings", [])]
+        fit = fitted[info.id]
+        warnings += list(fit.figures.get("warnings", []))  # each names its garment
         if progress is not None:
             inside = fit.figures.get("inside_share", float("nan"))
             over = ", ".join(o.id for o in beneath(info, infos)) or "the body"
             progress(fit, f"{info.id:12s} slot {info.slot:6s} layer {info.layer}  {fit.method:8s} "
                           f"{len(fit.points):6d} points  over {over}  {fit.figures.get('seconds', 0.0):.2f} s  "
                           f"{100 * inside:.2f} % inside")
-    over_shoes = _hems_over_shoes(infos, fitted)
+    _hems_over_shoes(infos, fitted)
     if request.pose_correctives:
         _pose_correctives(avatar, body, infos, fitted)
     for w in warnings:
         log.warning("%s", w)
     ordered = [fitted[g] for g in ids]
     path = write_look(avatar, ordered, out, name=request.name, assets={g: p for g, (_, p) in loaded.items()},
-                      default=default, colours=request.colours, record=request.record, over_variant=over_shoes,
-                      force=request.force)
+                      default=default, colours=colours, record=record, force=request.force)
     figures = {gid: {k: v for k, v in f.figures.items() if k != "warnings"} for gid, f in fitted.items()}
     return DressResult(look=path, default=default, fitted=ordered, figures=figures, warnings=warnings,
                        seconds=time.perf_counter() - started)
@@ -892,7 +1045,7 @@ def compare_inputs(request: CompareRequest) -> list[Path]:
     return list(dict.fromkeys(files))
 
 
-def _photo_observation(request: CompareRequest, shape: tuple[int, int], notes: list[str]):
+def _photo_observation(photo: Path, mask_file: Path | None, shape: tuple[int, int], notes: list[str]):
     """The photo's person mask ``(H, W) bool``, its regions (:func:`~fiton_usd.render.compare.photo_regions`)
     and its pixels ``(H, W, 3)`` sRGB (None with the regions).
 
@@ -907,12 +1060,12 @@ def _photo_observation(request: CompareRequest, shape: tuple[int, int], notes: l
     from .render.compare import photo_regions, resample_mask
 
     try:
-        obs = observe(request.photo, mask=request.mask)
+        obs = observe(photo, mask=mask_file)
     except (MissingDependencyError, NoPersonError, InputError) as exc:
-        if request.mask is None:
+        if mask_file is None:
             raise
         notes.append(f"no colour regions: the photo's keypoints and face were not detected ({exc})")
-        return read_mask(request.mask, shape), None, None
+        return read_mask(mask_file, shape), None, None
     if obs.mask is None:
         return None, None, obs.photo.pixels
     mask = resample_mask(obs.mask, shape)
@@ -942,6 +1095,44 @@ def _photo_view(mi, meshes, curves, camera: dict, side: int, spp: int):
     rgb = denoise(rgba[..., :3], albedo, normal)
     srgb = linear_to_srgb(np.clip(rgb / np.maximum(alpha, 1e-6), 0.0, None))
     return np.where(alpha > 0, srgb, 0.0).astype(np.float32), alpha[..., 0] > 0.5
+
+
+def photo_match(stage_path: str | Path, camera: dict, photo: str | Path, *, mask: Path | None = None,
+                side: int = 384, spp: int = 16) -> dict:
+    """How a stage, posed by its ``photo`` clip, matches the photo in the photo's camera (no other mesh).
+
+    :func:`compare`'s figures for ours alone (``tools/eval_dressed.py`` scores the dressed set with it).
+
+    Args:
+        stage_path: an avatar or a look (in its default outfit).
+        camera: the photo's OpenCV camera (:func:`read_fit_camera`).
+        photo: the photo; ``mask`` its person mask (None: the detector's).
+        side: the render's longer side, pixels (at most the photo's); ``spp``: samples per pixel.
+
+    Returns:
+        ``silhouette_iou`` (the render's figure against the person mask), ``delta_e2000`` (region →
+        ΔE2000 or None), ``regions_px`` and ``notes``.
+    """
+    from .capture.masks import mask_iou
+    from .render._mitsuba import load_mitsuba
+    from .render.compare import region_delta_e, resample_mask
+    from .render.scene import read_curves, read_stage
+    from .usd.stage import prepare_stage
+
+    stage = prepare_stage(stage_path)
+    if "photo" in stage.GetDefaultPrim().GetVariantSet("clip").GetVariantNames():
+        stage = prepare_stage(stage_path, clip="photo")
+    srgb, figure = _photo_view(load_mitsuba(), read_stage(stage, None), read_curves(stage, None), camera, side, spp)
+    notes: list[str] = []
+    person_mask, regions, pixels = _photo_observation(Path(photo), mask, (camera["height"], camera["width"]), notes)
+    small_mask = None if person_mask is None else resample_mask(person_mask, figure.shape)
+    out = {"silhouette_iou": None if small_mask is None else round(mask_iou(figure, small_mask), 4),
+           "delta_e2000": None, "regions_px": None, "notes": notes}
+    if regions is not None and pixels is not None:
+        small = {k: resample_mask(v, figure.shape) for k, v in regions.items()}
+        out["delta_e2000"] = region_delta_e(_nearest(pixels, figure.shape), srgb, figure, small)
+        out["regions_px"] = {k: int(v.sum()) for k, v in small.items()}
+    return out
 
 
 def compare(request: CompareRequest) -> CompareResult:
@@ -998,7 +1189,8 @@ def compare(request: CompareRequest) -> CompareResult:
     views = {label: _photo_view(mi, meshes, curves, camera, photo_side, request.spp)
              for label, meshes, curves in (("fiton", ours, hair), ("other", [other], []))}
     view_shape = views["fiton"][1].shape
-    person_mask, regions, pixels = _photo_observation(request, (camera["height"], camera["width"]), notes)
+    person_mask, regions, pixels = _photo_observation(request.photo, request.mask,
+                                                      (camera["height"], camera["width"]), notes)
     small_mask = None if person_mask is None else resample_mask(person_mask, view_shape)
     if pixels is not None:
         photo_small = _nearest(pixels, view_shape).astype(np.float32)

@@ -23,7 +23,7 @@ Figures (issue 14): every combination ≤ 0.5 % of garment vertices > 1 mm insid
 ≤ 0.5 % of outer-layer vertices > 1 mm inside the inner garment beneath, at rest and in every
 frame of ``arms_raise``; soles within 5 mm of the floor. Exit 0: met; 1: missed; 2: usage.
 
-    .venv/bin/python tools/eval_wardrobe.py [--shape 0.6,0.8,-0.4] [--frame-step 1] [--json]
+    .venv/bin/python tools/eval_wardrobe.py [--shape 0.3,0.8,-0.4] [--frame-step 1] [--no-correctives] [--json]
 """
 
 from __future__ import annotations
@@ -59,6 +59,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--garments", default="all", help="comma-separated garment ids, or all (the catalogue's)")
     p.add_argument("--frame-step", type=int, default=1, help="measure every n-th frame of arms_raise")
     p.add_argument("--keep", help="write the avatar and look here (default: a temporary folder)")
+    p.add_argument("--no-correctives", action="store_true",
+                   help="dress without pose correctives (the figures linear blend skinning alone gives)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     return p.parse_args(argv)
 
@@ -234,7 +236,8 @@ def main(argv=None) -> int:
                                            identity=np.array([float(v) for v in IDENTITY.split(",")])))
         root = write_avatar(avatar, folder / "Wren", force=True)
         t0 = time.perf_counter()
-        result = dress(DressRequest(avatar=root, garments=tuple(ids), out=folder / "looks" / "Wren.usda", force=True))
+        result = dress(DressRequest(avatar=root, garments=tuple(ids), out=folder / "looks" / "Wren.usda", force=True,
+                                    pose_correctives=not args.no_correctives))
         dress_s = time.perf_counter() - t0
         ease = envelope_ease(root, {f.garment.info.id: f for f in result.fitted})
         t0 = time.perf_counter()

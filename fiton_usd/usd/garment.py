@@ -45,7 +45,7 @@ from .outputs import usd_write_errors
 log = logging.getLogger(__name__)
 
 __all__ = ["write_garment", "check_garment_output", "trained_data",
-           "read_garment", "read_garment_info", "list_garments", "get_garment",
+           "read_garment", "read_garment_info", "list_garments", "get_garment", "get_garments",
            "catalog_dir", "garment_asset_path", "garment_data_path", "CATALOG_ENV"]
 
 #: Environment variable overriding the catalogue folder.
@@ -541,3 +541,22 @@ def get_garment(garment_id: str, catalog: str | Path | None = None) -> tuple[Gar
         raise InputError(f"no garment {garment_id!r} in the catalogue {str(folder)!r}; garments there: {known} "
                          f"(add one with `fiton garment build` or `fiton garment import`, or pass --catalog)")
     return read_garment(assets[garment_id]), assets[garment_id]
+
+
+def get_garments(garment_ids, catalog: str | Path | None = None) -> dict[str, tuple[Garment, Path]]:
+    """:func:`get_garment` of several ids: id → ``(garment, asset file)``, the files probed side by side.
+
+    Raises:
+        InputError: an id not in the catalogue (the message lists the ids there), a damaged asset.
+    """
+    from .probe import probe_stage_files
+
+    folder = _readable_catalog(catalog)
+    assets = _asset_files(folder)
+    missing = [g for g in garment_ids if g not in assets]
+    if missing:
+        known = ", ".join(sorted(assets)) or "none"
+        raise InputError(f"no garment {missing[0]!r} in the catalogue {str(folder)!r}; garments there: {known} "
+                         f"(add one with `fiton garment build` or `fiton garment import`, or pass --catalog)")
+    probe_stage_files([assets[g] for g in garment_ids])
+    return {g: (read_garment(assets[g]), assets[g]) for g in garment_ids}

@@ -365,8 +365,7 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
                out_path: str | Path, *, name: str | None = None,
                assets: Mapping[str, str | Path] | None = None, catalog: str | Path | None = None,
                default: Mapping[str, str] | None = None, colours: Mapping[str, Iterable[float]] | None = None,
-               record: Mapping | None = None, over_variant: Mapping[str, Mapping[str, np.ndarray]] | None = None,
-               force: bool = False) -> Path:
+               record: Mapping | None = None, force: bool = False) -> Path:
     """Write the look stage ``out_path`` (see the module docstring) and return it.
 
     Args:
@@ -382,8 +381,6 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
         colours: garment id → linear RGB: the fabric's ``diffuseColor``, authored in the
             garment's variant (a tint read from a photo).
         record: more metadata for ``customLayerData.fiton`` (e.g. ``outfit``, the photo's reading).
-        over_variant: garment id → {other garment id → its points ``(V, 3)`` while the first is
-            worn}: authored in the first garment's variant (the trousers' hems out over each shoe).
         force: replace whatever is at ``out_path`` (by the output policy of
             :mod:`fiton_usd._atomic`, a look fiton wrote is replaced without it).
 
@@ -475,24 +472,6 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
             if lift > 0:  # shoes: their soles, not the bare feet, stand on the floor
                 _author_lift(_child(variant, "Character"), lift)
                 figures[gid]["floor_lift_m"] = round(lift, 5)
-            for other, points in (over_variant or {}).get(gid, {}).items():
-                # another garment reshaped while this one is worn (trouser hems over the shoes): a
-                # reference on its Cloth, stronger than the one its own variant puts on its parent
-                other_slot = next(s for s, items in groups.items() if other in [g.garment.info.id for g in items])
-                other_fit = next(g for g in groups[other_slot] if g.garment.info.id == other)
-                data = _child(_child(_child(fitted_layer.pseudoRoot, slot), gid), f"Over_{other}")
-                points = np.asarray(points, dtype=np.float32)
-                _attr(data, "points", Sdf.ValueTypeNames.Point3fArray, Vt.Vec3fArray.FromNumpy(points))
-                _attr(data, "normals", Sdf.ValueTypeNames.Normal3fArray,
-                      Vt.Vec3fArray.FromNumpy(vertex_normals(points, np.asarray(other_fit.garment.mesh.triangles))),
-                      interpolation=UsdGeom.Tokens.vertex)
-                lo, hi = points.min(axis=0), points.max(axis=0)
-                _attr(data, "extent", Sdf.ValueTypeNames.Float3Array,
-                      Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]))
-                cloth = _child(_child(_child(_child(_child(variant, "Character"), "Garments"), other_slot), other),
-                               "Cloth")
-                cloth.referenceList.Prepend(Sdf.Reference(f"./{fitted_path.name}", data.path))
-                figures[gid].setdefault("reshapes", []).append(other)
         root.variantSelections[slot] = selection[slot]
     keys = [c.key for items in groups.values() for f in items for c in f.correctives]
     keys = list({k.name: k for k in keys}.values())

@@ -12,7 +12,6 @@ process while its size and modification time stay the same.
 
 from __future__ import annotations
 
-import functools
 import logging
 import os
 import subprocess
@@ -24,7 +23,7 @@ from ..errors import InputError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["probe_stage_file", "may_hold_crate_data"]
+__all__ = ["probe_stage_file", "probe_stage_files", "may_hold_crate_data"]
 
 #: What the child runs: open the stage, read every attribute's default and time samples.
 _CHILD = r"""
@@ -59,9 +58,12 @@ def may_hold_crate_data(path: str | Path) -> bool:
     return any(mention in head for mention in _CRATE_MENTIONS)
 
 
-@functools.cache
-def _probe(path: str, size: int, mtime_ns: int) -> str | None:
-    """The problem the child met reading ``path`` (None: it read cleanly). Cached per file state."""
+#: (resolved path, size, mtime) → the problem its child met (None: it read cleanly).
+_PROBED: dict[tuple[str, int, int], str | None] = {}
+
+
+def _start(path: str, size: int):
+    """The child reading ``path``, started (``(process, seconds, memory)``)."""
     import resource
 
     seconds = USD_PROBE_SECONDS + USD_PROBE_SECONDS_PER_MB * size / 1e6
@@ -70,18 +72,56 @@ def _probe(path: str, size: int, mtime_ns: int) -> str | None:
     def limit_memory() -> None:  # runs in the child, before it starts Python
         resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
 
+    child = subprocess.Popen([sys.executable, "-c", _CHILD, path], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             preexec_fn=limit_memory, env={**os.environ, "TF_DEBUG": ""})
+    return child, seconds, memory
+
+
+def _finish(child, seconds: float, memory: int) -> str | None:
+    """What the started child met (None: it read cleanly)."""
     try:
-        done = subprocess.run([sys.executable, "-c", _CHILD, path], capture_output=True, timeout=seconds,
-                              preexec_fn=limit_memory, check=False, env={**os.environ, "TF_DEBUG": ""})
+        _, stderr = child.communicate(timeout=seconds)
     except subprocess.TimeoutExpired:
+        child.kill()
+        child.communicate()
         return f"reading it took longer than {seconds:.0f} s"
-    if done.returncode == 0:
+    if child.returncode == 0:
         return None
-    if done.returncode == 3:
+    if child.returncode == 3:
         return "OpenUSD reports damaged data"
-    if done.returncode < 0 or b"MemoryError" in done.stderr or b"bad_alloc" in done.stderr:
+    if child.returncode < 0 or b"MemoryError" in stderr or b"bad_alloc" in stderr:
         return f"reading it needs more than {memory / 2**30:.1f} GiB"
-    return f"OpenUSD stopped reading it (exit {done.returncode})"
+    return f"OpenUSD stopped reading it (exit {child.returncode})"
+
+
+def _probe(path: str, size: int, mtime_ns: int) -> str | None:
+    """The problem the child met reading ``path`` (None: it read cleanly). Cached per file state."""
+    key = (path, size, mtime_ns)
+    if key not in _PROBED:
+        _PROBED[key] = _finish(*_start(path, size))
+    return _PROBED[key]
+
+
+def _key(path: Path) -> tuple[str, int, int]:
+    state = path.stat()
+    return str(path.resolve()), state.st_size, state.st_mtime_ns
+
+
+def probe_stage_files(paths) -> None:
+    """:func:`probe_stage_file` for several files, their children run side by side (a look's garments).
+
+    Raises:
+        InputError: the first damaged stage, as :func:`probe_stage_file` words it.
+    """
+    started = {}
+    for path in map(Path, paths):
+        key = _key(path)
+        if key not in _PROBED and key not in started and may_hold_crate_data(path):
+            started[key] = _start(key[0], key[1])
+    for key, child in started.items():
+        _PROBED[key] = _finish(*child)
+    for path in map(Path, paths):
+        probe_stage_file(path)
 
 
 def probe_stage_file(path: str | Path) -> None:
@@ -93,8 +133,7 @@ def probe_stage_file(path: str | Path) -> None:
     path = Path(path)
     if not may_hold_crate_data(path):
         return
-    state = path.stat()
-    problem = _probe(str(path.resolve()), state.st_size, state.st_mtime_ns)
+    problem = _probe(*_key(path))
     if problem is not None:
         raise InputError(f"cannot open stage {str(path)!r}: {problem}; the file (or a layer it composes) is "
                          "damaged: write it again, or check it with usdchecker")
