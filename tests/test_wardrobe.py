@@ -180,3 +180,19 @@ def test_the_composed_look_keeps_every_layer_out_as_plain_usdskel_skins_it(wardr
     # shoes: the avatar stands on their soles
     stage = prepare_stage(wardrobe.look, clip="rest", variants={"feet": "shoes02"})
     assert abs(skinned_points(stage)[f"{garments}/feet/shoes02/Cloth"][:, 1].min()) < 5e-3
+
+
+def test_a_garment_whose_slot_the_avatar_cannot_wear_or_an_unknown_id_exits_2(smpl_layout_body, tmp_path, capsys):
+    from fiton_usd.cli.main import main
+
+    out = tmp_path / "avatars" / "Sam"
+    assert main(["avatar", "--model", str(smpl_layout_body), "--name", "Sam", "--out", str(out),
+                 "--texture-size", "64"]) == 0
+    look = tmp_path / "looks" / "Sam.usda"
+    capsys.readouterr()
+    assert main(["dress", str(out / "Sam.usda"), "--garments", "tshirt,shoes01", "--out", str(look)]) == 2
+    err = capsys.readouterr().err
+    assert "garment 'shoes01' (slot feet) is bound to open-body's feet" in err and "leave the shoes out" in err
+    assert main(["dress", str(out / "Sam.usda"), "--garments", "tshirt,cape", "--out", str(look)]) == 2
+    assert "no garment 'cape'" in capsys.readouterr().err
+    assert not look.exists()
