@@ -69,6 +69,7 @@ eval: setup setup-bpy
 	$(BIN)/python tools/eval_garments.py --shapes 5 || status=1; \
 	$(BIN)/python tools/eval_hair_clips.py || status=1; \
 	$(BIN)/python tools/eval_wardrobe.py --frame-step 2 || status=1; \
+	$(BIN)/python tools/eval_dressed.py --cases 8 || status=1; \
 	$(BIN)/python -m pytest -q -m slow -p no:cacheprovider || status=1; \
 	FITON_FUZZ=eval $(BIN)/python -m pytest -q tests/test_fuzz_readers.py -p no:cacheprovider --hypothesis-show-statistics || status=1; \
 	exit $$status

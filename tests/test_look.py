@@ -304,7 +304,7 @@ def test_fiton_inspect_switches_variants_in_the_session_layer(dressed, capsys):
     assert "valid: none, tshirt, vest" in capsys.readouterr().err
 
 
-def test_outfits_are_the_product_of_the_slots_or_a_reduced_set_each_garment_alone():
+def test_outfits_are_the_product_of_the_slots_or_a_reduced_set_of_whole_outfits():
     from fiton_usd.render.render import outfit_label, outfits
 
     small = outfits({"top": ["none", "tshirt"], "bottom": ["none", "trousers"]})
@@ -312,10 +312,11 @@ def test_outfits_are_the_product_of_the_slots_or_a_reduced_set_each_garment_alon
     variants = {"full": ["none", "dress"], "outer": ["none", "jacket"], "top": ["none", "tshirt", "vest"],
                 "bottom": ["none", "trousers"]}
     default = {"full": "dress", "outer": "jacket", "top": "tshirt", "bottom": "trousers"}
-    big = outfits(variants, default)  # 13 distinct pictures > 12: reduced
+    big = outfits(variants, default, limit=12)  # 13 distinct pictures > 12: reduced
     labels = [outfit_label(o) for o in big]
-    assert labels[:5] == ["full-dress", "outer-jacket", "top-tshirt", "top-vest", "bottom-trousers"]
-    assert "full-dress_outer-jacket" in labels and len(labels) <= 12
+    assert labels[:4] == ["full-dress_outer-jacket", "full-dress", "outer-jacket_top-tshirt_bottom-trousers",
+                          "outer-jacket_top-vest_bottom-trousers"]  # the default, then one slot changed
+    assert len(labels) == 12 and len(outfits(variants, default)) == 13  # 16 by default: the whole product
     assert not any("full" in label and "top" in label for label in labels)  # a dress hides the top
 
 
@@ -329,5 +330,6 @@ def test_render_all_variants_writes_one_still_per_outfit_and_a_sheet(dressed, tm
                      "Two_top-tshirt_bottom-trousers.png"]
     from fiton_usd.imageio import read_image
 
-    assert read_image(tmp_path / "r" / "Two_outfits_sheet.png").shape[:2] == (64, 64)
+    sheet = read_image(tmp_path / "r" / "Two_outfits_sheet.png")
+    assert sheet.shape[1] == 64 and sheet.shape[0] > 64  # 2x2 stills of 32 px, each over its label band
     assert main(["render", str(dressed["avatar"]), "--all-variants", "--out", str(tmp_path / "r2")]) == 2

@@ -1,5 +1,7 @@
 """``fiton compare``: our avatar beside a PIFu-style reconstruction of the same photo (the paper's comparison).
 
+By default the avatar is dressed: the photo-matched look ``fiton build --dress`` wrote
+beside it (``fit.json``'s ``outfit.look``), or a look given with ``--avatar``.
 Parses the flags into a :class:`~fiton_usd.pipeline.CompareRequest`, runs
 :func:`fiton_usd.pipeline.compare` and writes with :func:`fiton_usd.pipeline.write_compare`.
 """
@@ -15,13 +17,17 @@ from ._args import add_force, bounded, image_size, range_text, subcommand
 
 log = logging.getLogger(__name__)
 
-HELP = "render an avatar beside a PIFu-style mesh of the same photo, with silhouette and mesh figures"
+HELP = ("render an avatar or look beside a PIFu-style mesh of the same photo, with silhouette IoU, "
+        "per-region colour ΔE2000 and mesh figures")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subcommand(sub, "compare", HELP)
     p.add_argument("--avatar", required=True, metavar="STAGE", help="an avatar written by `fiton build` "
-                   "(its fit.json gives the photo's camera)")
+                   "(its fit.json gives the photo's camera; the photo-matched look it names is compared), or a "
+                   "look of it (rendered in its default outfit)")
+    p.add_argument("--undressed", action="store_true", help="compare the avatar itself, not the photo-matched "
+                   "look its fit.json names")
     p.add_argument("--fit", metavar="FIT.json", help="the avatar's fit report (default: fit.json beside STAGE; "
                    "give it for a usdz packaged elsewhere)")
     p.add_argument("--other", required=True, metavar="MESH", help="the other reconstruction (OBJ/PLY, PIFu frame)")
@@ -45,16 +51,22 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     request = CompareRequest(avatar=Path(args.avatar), other=Path(args.other), photo=Path(args.photo),
                              mask=args.mask and Path(args.mask), fit=args.fit and Path(args.fit),
-                             turntable=args.turntable, size=args.size, spp=args.spp)
+                             turntable=args.turntable, size=args.size, spp=args.spp, dressed=not args.undressed)
     given = [p for p in (request.avatar, request.other, request.photo, request.mask, request.fit) if p]
     check_output_folder(out, "comparison", force=args.force, inputs=given)  # before any work
     inputs = compare_inputs(request)
     check_output_folder(out, "comparison", force=args.force, inputs=inputs)  # the avatar's own files too
     result = compare(request)
     write_compare(result, out, force=args.force, inputs=inputs)
-    for label, fig in result.figures.items():
+    for note in result.notes:
+        print(f"note: {note}")
+    print(f"ours: {result.stage} ({result.figures['compared']})")
+    for label in ("fiton", "other"):
+        fig = result.figures[label]
         iou = "n/a" if fig["silhouette_iou"] is None else f"{fig['silhouette_iou']:.3f}"
-        print(f"{label:6s} silhouette IoU {iou}, components {fig['components']}, holes {fig['holes']}, "
-              f"non-manifold edges {fig['non_manifold_edges']}")
-    print(f"wrote {out}/compare_sheet.png and figures.json")
+        colour = ", ".join(f"{region} {'n/a' if value is None else f'{value:.1f}'}"
+                           for region, value in (fig["delta_e2000"] or {}).items()) or "n/a"
+        print(f"{label:6s} silhouette IoU {iou}, ΔE2000 {colour}; components {fig['components']}, "
+              f"holes {fig['holes']}, non-manifold edges {fig['non_manifold_edges']}")
+    print(f"wrote {out}/compare_sheet.png, compare_photo.png and figures.json")
     return 0

@@ -9,6 +9,7 @@ import sys
 
 from ..constants import FIELD_OF_VIEW_DEG, IMAGE_SIDE_PX, SAMPLES_PER_PIXEL, TURNTABLE_FRAMES
 from ..errors import InputError
+from ..render.render import MAX_OUTFITS, OUTFIT_LIMITS
 from ._args import add_force, bounded, image_size, range_text, subcommand, variant_selection
 
 log = logging.getLogger(__name__)
@@ -40,14 +41,20 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help=f"render an orbit of N frames and a contact sheet, {range_text(*TURNTABLE_FRAMES)} "
                         "(0: one still)")
     p.add_argument("--all-variants", action="store_true",
-                   help="a look: one still per outfit of its garment slots (at most 12) and a contact sheet; "
-                        "not with --turntable or a slot's --variant")
+                   help="a look: one still per outfit of its garment slots and a contact sheet with each "
+                        "outfit named on its tile, denoised unless --no-denoise; not with --turntable or a "
+                        "slot's --variant")
+    p.add_argument("--limit", type=bounded(int, *OUTFIT_LIMITS, "outfits", example=MAX_OUTFITS),
+                   default=MAX_OUTFITS, metavar="N",
+                   help=f"with --all-variants: at most N outfits, {range_text(*OUTFIT_LIMITS)} (default: "
+                        f"{MAX_OUTFITS}; a bigger wardrobe shows each garment in an outfit, the default first)")
     p.add_argument("--size", type=image_size, default=(512, 512), metavar="WxH",
                    help=f"image size, {range_text(*IMAGE_SIDE_PX, 'pixels')} per side")
     p.add_argument("--spp", type=bounded(int, *SAMPLES_PER_PIXEL, "samples per pixel", example=64), default=64,
                    help=f"samples per pixel, {range_text(*SAMPLES_PER_PIXEL)}")
-    p.add_argument("--denoise", action="store_true",
-                   help="denoise with Intel Open Image Denoise (extra 'render': mitsuba-oidn)")
+    p.add_argument("--denoise", action=argparse.BooleanOptionalAction, default=None,
+                   help="denoise with Intel Open Image Denoise (extra 'render': mitsuba-oidn); default: on "
+                        "with --all-variants, off otherwise")
     p.add_argument("--exr", action="store_true", help="also write linear EXR frames")
     p.add_argument("--transparent", action="store_true", help="no floor or backdrop: RGBA PNGs")
     p.add_argument("--focus", choices=("body", "head"), default="body", help="what fills the frame")
@@ -79,19 +86,23 @@ def run(args: argparse.Namespace) -> int:
         if slots:
             raise InputError(f"--all-variants renders every outfit; drop --variant {', '.join(slots)} "
                              "(or render that outfit alone, without --all-variants)")
+    if args.limit != MAX_OUTFITS and not args.all_variants:
+        raise InputError(f"--limit {args.limit} caps --all-variants; add --all-variants or drop --limit")
+    denoised = args.all_variants if args.denoise is None else args.denoise
     if "clip" in variants and args.clip:
         raise InputError("give the clip once: --clip NAME or --variant clip=NAME")
     options = RenderOptions(width=args.size[0], height=args.size[1], spp=args.spp, time=args.time,
                             clip=args.clip, variants=variants, turntable=args.turntable,
-                            denoise=args.denoise, exr=args.exr, transparent=args.transparent,
+                            denoise=denoised, exr=args.exr, transparent=args.transparent,
                             fov_deg=args.fov, focus=args.focus, mute=tuple(args.mute))
     if args.all_variants:
         if args.turntable:
             raise InputError("--all-variants renders stills; drop --turntable (or render one outfit with --variant)")
-        results, sheet = render_outfits(args.stage, args.out, options, progress=_progress, force=args.force)
+        results, sheet = render_outfits(args.stage, args.out, options, progress=_progress, limit=args.limit,
+                                        force=args.force)
         for label, result in results:
             print(f"wrote {result.frames[0]}  ({label})")
-        print(f"wrote {sheet} ({len(results)} outfits)")
+        print(f"wrote {sheet} ({len(results)} outfits{', denoised' if denoised else ''})")
         return 0
     result = render_stage(args.stage, args.out, options, progress=_progress, force=args.force)
     for f in result.frames[:3]:

@@ -7,6 +7,12 @@ pixels are those of the photo, and its depth is laid about the avatar's
 pelvis depth with the scale a pixel has there. Both are rendered by the same
 camera, lights and turntable; each gets figures: silhouette IoU against the
 photo's mask, connected components, holes, non-manifold edges.
+
+In the photo's own camera each is also compared with the photo by region
+(:func:`photo_regions`: hair, face, top, bottom, each within the person mask):
+:func:`region_delta_e` is the CIEDE2000 difference between the region's median
+CIELAB colour in the photo and in the render, over the region's pixels the
+render's figure covers.
 """
 
 from __future__ import annotations
@@ -20,10 +26,20 @@ from ..errors import InputError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["load_other_mesh", "pifu_to_world", "mesh_figures", "MESH_FILE_TYPES"]
+__all__ = ["load_other_mesh", "pifu_to_world", "mesh_figures", "photo_regions", "region_delta_e", "resample_mask",
+           "MESH_FILE_TYPES", "REGIONS", "MIN_REGION_PX"]
 
 #: File types :func:`load_other_mesh` reads (trimesh's mesh loaders without extras); PIFu writes OBJ or PLY.
 MESH_FILE_TYPES = ("obj", "ply", "stl", "off", "glb", "gltf")
+#: The photo's regions :func:`photo_regions` cuts, in the order figures list them.
+REGIONS = ("hair", "face", "top", "bottom")
+#: A region (or the part of it a render covers) with fewer pixels than this gets no colour figure: at the
+#: comparison's 512-pixel side a 4x4-pixel patch is a few shading samples, not a colour.
+MIN_REGION_PX = 16
+#: BODY_25 keypoints of the regions: shoulders (right, left), hips (right, left), knees and ankles.
+_SHOULDERS, _HIPS, _KNEES, _ANKLES = (2, 5), (9, 12), (10, 13), (11, 14)
+#: A keypoint at least this confident places a region's corner (OpenPose's own display threshold).
+_KEYPOINT_MIN_CONFIDENCE = 0.3
 
 
 def load_other_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -110,3 +126,100 @@ def mesh_figures(vertices: np.ndarray, faces: np.ndarray) -> dict:
         holes = int((counts == 1).sum())
     return {"components": int(len(np.unique(labels[used]))), "holes": int(holes),
             "non_manifold_edges": int((counts > 2).sum()), "vertices": int(n), "faces": int(len(faces))}
+
+
+def resample_mask(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``mask (H, W) bool`` at ``shape`` ``(h, w)``, each pixel taken from the source pixel under its centre."""
+    mask = np.asarray(mask, dtype=bool)
+    h, w = shape
+    rows = np.minimum(((np.arange(h) + 0.5) * mask.shape[0] / h).astype(np.int64), mask.shape[0] - 1)
+    cols = np.minimum(((np.arange(w) + 0.5) * mask.shape[1] / w).astype(np.int64), mask.shape[1] - 1)
+    return mask[rows][:, cols]
+
+
+def _hull(points: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``(H, W) bool``: the pixel centres inside the convex hull of ``points (N, 2)`` (x, y pixels)."""
+    from scipy.spatial import Delaunay, QhullError
+
+    inside = np.zeros(shape, dtype=bool)
+    if len(points) < 3:
+        return inside
+    lo = np.maximum(np.floor(points.min(0)).astype(int), 0)
+    hi = np.minimum(np.ceil(points.max(0)).astype(int) + 1, (shape[1], shape[0]))
+    if np.any(hi <= lo):
+        return inside
+    try:
+        hull = Delaunay(points)
+    except QhullError:  # the points are on one line: no area
+        return inside
+    ys, xs = np.mgrid[lo[1]:hi[1], lo[0]:hi[0]]
+    found = hull.find_simplex(np.stack([xs.ravel() + 0.5, ys.ravel() + 0.5], axis=1)) >= 0
+    inside[lo[1]:hi[1], lo[0]:hi[0]] = found.reshape(xs.shape)
+    return inside
+
+
+def photo_regions(person_mask: np.ndarray, keypoints: np.ndarray | None, face: np.ndarray | None,
+                  hair: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """The photo's regions :data:`REGIONS`, each ``(H, W) bool`` within ``person_mask``; none overlap.
+
+    - ``hair``: the hair reader's segment (``fiton_usd.hair.photo.read_hair``), when it found hair;
+    - ``face``: the convex hull of the face-mesh landmarks, less the hair;
+    - ``top``: the torso, the quadrilateral between the shoulder and hip keypoints, less face and hair;
+    - ``bottom``: the hull of the hip, knee and ankle keypoints, less the others (hips to ankles).
+
+    A region whose landmarks or keypoints were not found (confidence under 0.3) is empty.
+
+    Args:
+        person_mask: ``(H, W) bool`` the person in the photo.
+        keypoints: ``(25, 3)`` BODY_25 ``x, y`` (photo pixels), confidence; or None.
+        face: ``(N, 2+)`` face-mesh landmarks, ``x, y`` in photo pixels; or None.
+        hair: ``(H, W) bool`` the hair's pixels; or None.
+    """
+    mask = np.asarray(person_mask, dtype=bool)
+    shape = mask.shape
+    empty = np.zeros(shape, dtype=bool)
+    regions = {name: empty.copy() for name in REGIONS}
+    if hair is not None:
+        regions["hair"] = resample_mask(hair, shape) & mask
+    if face is not None and len(face):
+        regions["face"] = _hull(np.asarray(face, dtype=np.float64)[:, :2], shape) & mask & ~regions["hair"]
+    if keypoints is None:
+        return regions
+    kp = np.asarray(keypoints, dtype=np.float64)
+
+    def seen(indices) -> np.ndarray:
+        return np.array([kp[i, :2] for i in indices if kp[i, 2] >= _KEYPOINT_MIN_CONFIDENCE]).reshape(-1, 2)
+
+    taken = regions["hair"] | regions["face"]
+    regions["top"] = _hull(seen(_SHOULDERS + _HIPS), shape) & mask & ~taken
+    taken |= regions["top"]
+    regions["bottom"] = _hull(seen(_HIPS + _KNEES + _ANKLES), shape) & mask & ~taken
+    return regions
+
+
+def region_delta_e(photo: np.ndarray, render: np.ndarray, figure: np.ndarray,
+                   regions: dict[str, np.ndarray]) -> dict[str, float | None]:
+    """Per region, ΔE2000 between the median CIELAB colour of ``photo`` and of ``render`` there.
+
+    The photo's colour is taken over the whole region, the render's over the part of
+    the region its ``figure`` covers; a region, or a covered part, of fewer than
+    :data:`MIN_REGION_PX` pixels gets None.
+
+    Args:
+        photo: ``(H, W, 3)`` sRGB in [0, 1].
+        render: ``(H, W, 3)`` sRGB in [0, 1], in the photo's camera at the same size.
+        figure: ``(H, W) bool`` the render's figure (its alpha, without floor or backdrop).
+        regions: name → ``(H, W) bool`` (:func:`photo_regions`).
+    """
+    from ..assemble.colour import delta_e2000, srgb_to_lab
+
+    out: dict[str, float | None] = {}
+    for name, region in regions.items():
+        covered = region & figure
+        if region.sum() < MIN_REGION_PX or covered.sum() < MIN_REGION_PX:
+            out[name] = None
+            continue
+        theirs = np.median(srgb_to_lab(np.clip(photo[region], 0.0, 1.0)), axis=0)
+        ours = np.median(srgb_to_lab(np.clip(render[covered], 0.0, 1.0)), axis=0)
+        out[name] = round(float(delta_e2000(theirs, ours)), 2)
+    return out

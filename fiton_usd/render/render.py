@@ -28,13 +28,16 @@ from .scene import mitsuba_scene, read_curves, read_stage, scene_points
 log = logging.getLogger(__name__)
 
 __all__ = ["RenderOptions", "RenderResult", "render_stage", "render_frames",
-           "contact_sheet", "denoise", "outfits", "outfit_label", "render_outfits", "MAX_OUTFITS"]
+           "contact_sheet", "denoise", "outfits", "outfit_label",
+           "outfit_caption", "render_outfits", "MAX_OUTFITS", "OUTFIT_LIMITS"]
 
 #: Framings: the fraction of the figure's height, from the top, that fills the frame.
 FOCUS = {"body": 1.0, "head": 0.15}
 #: ``--all-variants`` renders the cartesian product of a look's slots up to this many outfits, else a
-#: reduced set (see :func:`outfits`).
-MAX_OUTFITS = 12
+#: reduced set (see :func:`outfits`): a 4x4 sheet, legible at 512-pixel tiles.
+MAX_OUTFITS = 16
+#: ``--limit``'s range: a sheet of 64 stills is 8x8 tiles, the most a screen shows with legible labels.
+OUTFIT_LIMITS = (1, 64)
 #: Backdrop behind the figure, linear RGB at the top and bottom of the frame.
 _BACKDROP = (np.array([0.30, 0.31, 0.33]), np.array([0.09, 0.09, 0.10]))
 
@@ -108,16 +111,29 @@ class RenderResult:
     alpha: list[np.ndarray]
 
 
-def denoise(rgb: np.ndarray, albedo: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """Intel Open Image Denoise (CPU) with albedo and normal guides; HDR in, HDR out."""
+def _denoiser():
+    """The ``mitsuba_oidn`` module.
+
+    Raises:
+        MissingDependencyError: it is not installed (names the extra, and ``--no-denoise``).
+    """
     try:
         import mitsuba_oidn
     except ModuleNotFoundError as exc:
         raise MissingDependencyError(
-            "--denoise needs Intel Open Image Denoise: pip install 'fiton-usd[render]' "
-            "(the mitsuba-oidn package)"
+            "denoising needs Intel Open Image Denoise: pip install 'fiton-usd[render]' "
+            "(the mitsuba-oidn package), or render with --no-denoise"
         ) from exc
-    return np.asarray(mitsuba_oidn.denoise(
+    return mitsuba_oidn
+
+
+def denoise(rgb: np.ndarray, albedo: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Intel Open Image Denoise (CPU) with albedo and normal guides; HDR in, HDR out.
+
+    Raises:
+        MissingDependencyError: Intel Open Image Denoise is not installed.
+    """
+    return np.asarray(_denoiser().denoise(
         np.ascontiguousarray(rgb, dtype=np.float32), np.ascontiguousarray(albedo, dtype=np.float32),
         np.ascontiguousarray(normal, dtype=np.float32), hdr=True))
 
@@ -172,11 +188,22 @@ def render_frames(mi, scene, cameras: list[Camera], *, spp: int, aovs: bool,
         yield img[..., :4], (img[..., 4:7] if aovs else None), (img[..., 7:10] if aovs else None), seconds
 
 
-def contact_sheet(images: list[np.ndarray], columns: int | None = None) -> np.ndarray:
-    """Tile ``(H, W, 3)`` images into one sheet, ``columns`` wide (default: about square)."""
+def contact_sheet(images: list[np.ndarray], columns: int | None = None, *,
+                  labels: list[list[str]] | None = None) -> np.ndarray:
+    """Tile ``(H, W, 3)`` images into one sheet, ``columns`` wide (default: about square).
+
+    ``labels``: per image, lines of text drawn on a band beneath it
+    (:func:`~fiton_usd.render.label.label_band`; the image itself is not covered).
+    """
     n = len(images)
     columns = columns or math.ceil(math.sqrt(n))
     rows = math.ceil(n / columns)
+    if labels is not None:
+        from .label import label_band
+
+        lines = max(len(t) for t in labels)
+        images = [np.concatenate([np.asarray(im, dtype=np.float32)[..., :3], label_band(im.shape[1], t, rows=lines)])
+                  for im, t in zip(images, labels, strict=True)]
     h, w, c = images[0].shape
     sheet = np.zeros((rows * h, columns * w, c), dtype=np.float32)
     for i, im in enumerate(images):
@@ -346,18 +373,42 @@ def outfit_label(selection: Mapping[str, str]) -> str:
     return "_".join(worn) or "none"
 
 
+def outfit_caption(selection: Mapping[str, str]) -> list[str]:
+    """The lines a contact sheet draws on an outfit's tile: ``top: tshirt``, one per slot worn."""
+    return [f"{slot}: {name}" for slot, name in selection.items() if name != "none"] or ["nothing worn"]
+
+
 def outfits(variants: Mapping[str, list[str]], default: Mapping[str, str] | None = None, *,
             limit: int = MAX_OUTFITS) -> list[dict[str, str]]:
     """The outfits ``--all-variants`` renders: slot → variant selections, in a stable order.
 
-    ``variants`` maps each slot variant set (``full``, ``outer``, ``top``, ``bottom``) to its
-    variants, ``none`` included. A ``full`` garment hides ``top`` and ``bottom``, so those are
-    ``none`` beside it. When the cartesian product is at most ``limit`` outfits it is used whole;
-    otherwise the reduced set: each garment alone, then the look's ``default`` selection, then
-    (while room is left) each ``top`` with each ``bottom``, capped at ``limit``.
+    ``variants`` maps each slot variant set (``full``, ``outer``, ``top``, ``bottom``,
+    ``feet``) to its variants, ``none`` included; a slot may hold any number of garments.
+    A ``full`` garment hides ``top`` and ``bottom``, so those are ``none`` beside it (one
+    picture, one outfit).
+
+    When the cartesian product is at most ``limit`` outfits it is used whole (but the one
+    wearing nothing). A bigger wardrobe gets a reduced set in which every garment is seen
+    in a whole outfit, not alone on the skin:
+
+    1. the look's ``default`` outfit (None: each of top, bottom and feet's first garment);
+    2. the default with one slot changed, for each garment of each slot in turn (a top or a
+       bottom put in place of a ``full`` garment comes with the default's other half, or
+       that slot's first garment);
+    3. the rest of the product, whole outfits (a dress, or a top and a bottom) first, each
+       next the one most unlike those chosen (in the most slots from its nearest), then the
+       one wearing the most garments;
+
+    capped at ``limit``, so a wardrobe with more garments than ``limit`` shows the first
+    ``limit - 1`` changes.
+
+    Raises:
+        InputError: ``limit`` is below 1.
     """
     import itertools
 
+    if limit < 1:
+        raise InputError(f"--limit {limit}: give at least 1 outfit")
     slots = list(variants)
 
     def shown(sel: dict[str, str]) -> dict[str, str]:
@@ -374,6 +425,16 @@ def outfits(variants: Mapping[str, list[str]], default: Mapping[str, str] | None
     nothing = {s: "none" for s in slots}
     if len(product) <= limit:
         return [sel for sel in product if sel != nothing] or [nothing]
+
+    def first(slot: str) -> str:
+        return next((n for n in variants.get(slot, []) if n != "none"), "none")
+
+    if default:
+        base = {**nothing, **{s: default[s] for s in slots if s in default}}
+    else:
+        base = {**nothing, **{s: first(s) for s in slots if s in ("top", "bottom", "feet")}}
+        if "none" in (base.get("top", "none"), base.get("bottom", "none")) and "full" in slots:
+            base["full"] = first("full")
     chosen: list[dict[str, str]] = []
 
     def add(sel):
@@ -381,50 +442,79 @@ def outfits(variants: Mapping[str, list[str]], default: Mapping[str, str] | None
         if sel not in chosen and sel in product and len(chosen) < limit:
             chosen.append(sel)
 
+    add(base)
+    halves = {"top": "bottom", "bottom": "top"}
     for slot in slots:
         for name in variants[slot]:
-            if name != "none":
-                add({**nothing, slot: name})
-    if default:
-        add({**nothing, **{s: default[s] for s in slots if s in default}})
-    for top in variants.get("top", []):
-        for bottom in variants.get("bottom", []):
-            if "none" not in (top, bottom):
-                add({**nothing, "top": top, "bottom": bottom})
+            if name == "none" and slot in ("full", "top", "bottom"):
+                continue  # taking off a dress, a top or a bottom shows skin, not the wardrobe
+            sel = {**base, slot: name}
+            if slot in halves and base.get("full", "none") != "none":
+                sel["full"] = "none"  # the dress comes off for a top or a bottom
+                other = halves[slot]
+                if other in sel and sel[other] == "none":
+                    sel[other] = first(other)
+            if sel != nothing:
+                add(sel)
+    # the rest: each next the outfit most unlike those chosen (slots differing from the nearest), then the
+    # one wearing most; a wardrobe's sheet then varies every slot, not only the last one of the product
+    rest = [sel for sel in product if sel != nothing and sel not in chosen]
+
+    def whole(sel: dict[str, str]) -> bool:  # a dress, or a top and a bottom where the look has them
+        return sel.get("full", "none") != "none" or all(sel.get(s, "none") != "none" for s in ("top", "bottom")
+                                                        if len(variants.get(s, ())) > 1)
+
+    while rest and len(chosen) < limit:
+        def score(k: int) -> tuple[bool, int, int, int]:
+            sel = rest[k]
+            nearest = min(sum(sel[s] != c[s] for s in slots) for c in chosen) if chosen else len(slots)
+            return whole(sel), nearest, sum(v != "none" for v in sel.values()), -k
+
+        add(rest.pop(max(range(len(rest)), key=score)))
     return chosen
 
 
 def render_outfits(path: str | Path, out_dir: str | Path, options: RenderOptions | None = None, *,
                    progress: Callable[[int, int, float], None] | None = None,
                    limit: int = MAX_OUTFITS, force: bool = False) -> tuple[list[tuple[str, RenderResult]], Path]:
-    """One still per outfit of the look at ``path`` (see :func:`outfits`) and a contact sheet.
+    """One still per outfit of the look at ``path`` (see :func:`outfits`) and a labelled contact sheet.
 
     Files: ``NAME_<label>.png`` per outfit (labels from :func:`outfit_label`) and
-    ``NAME_outfits_sheet.png``. ``options.variants`` still selects other sets (``clip``).
-    All are checked by the output policy (:func:`claim_frames`) before the first render.
+    ``NAME_outfits_sheet.png``, each tile named by its outfit (:func:`outfit_caption`,
+    drawn on a band along the tile's bottom). ``options.variants`` still selects other sets
+    (``clip``). ``options`` None: :class:`RenderOptions` denoised (a sheet is seen at a
+    glance at few samples per pixel; ``fiton render --all-variants`` denoises unless
+    ``--no-denoise``). All files are checked by the output policy (:func:`claim_frames`)
+    before the first render.
 
     Raises:
-        InputError: the stage has no garment slot variant sets (it is not a look).
+        InputError: the stage has no garment slot variant sets (it is not a look); ``limit`` below 1.
         OutputConflictError: the output policy refuses a file.
+        MissingDependencyError: denoising without Intel Open Image Denoise installed.
     """
     from ..usd.look import look_variants
     from ..usd.stage import prepare_stage
 
-    options = options or RenderOptions()
+    options = options or RenderOptions(denoise=True)
     stage = prepare_stage(path, clip=options.clip, variants=options.variants, mute=tuple(options.mute))
     variants = look_variants(stage)
     if not variants:
-        raise InputError(f"{path}: --all-variants needs a look (variant sets full, outer, top, bottom, as "
+        raise InputError(f"{path}: --all-variants needs a look (variant sets full, outer, top, bottom, feet, as "
                          "`fiton dress` writes); this stage has none")
     root = stage.GetDefaultPrim()
     default = {s: root.GetVariantSet(s).GetVariantSelection() or "none" for s in variants}
     name = Path(path).stem
     chosen = outfits(variants, default, limit=limit)
+    combinations = math.prod(len(v) for v in variants.values())
+    if len(chosen) < combinations - 1:
+        log.info("%s: %d outfits of %d slot combinations shown (limit %d)", path, len(chosen), combinations, limit)
     still = dataclasses.replace(options, turntable=0)
     planned = [f for sel in chosen for group in _frame_files(Path(out_dir), f"{name}_{outfit_label(sel)}", still)[:2]
                for f in group]
     claim_frames(out_dir, [*planned, Path(out_dir) / f"{name}_outfits_sheet.png"], force=force,
                  inputs=stage_inputs(path))
+    if options.denoise:
+        _denoiser()  # a missing denoiser fails before the first render, not after it
     from .._atomic import staged_files
     from ..imageio import read_image
 
@@ -439,5 +529,5 @@ def render_outfits(path: str | Path, out_dir: str | Path, options: RenderOptions
             log.info("rendered outfit %s", label)
         stills = [np.asarray(read_image(stage_file(r.frames[0])), dtype=np.float32)[..., :3] for _, r in results]
         sheet = Path(out_dir) / f"{name}_outfits_sheet.png"
-        write_image(stage_file(sheet), contact_sheet(stills))
+        write_image(stage_file(sheet), contact_sheet(stills, labels=[outfit_caption(sel) for sel in chosen]))
     return results, sheet
