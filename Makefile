@@ -66,6 +66,7 @@ eval: setup setup-bpy
 	@status=0; \
 	$(BIN)/python tools/eval_models.py || status=1; \
 	$(BIN)/python tools/eval_photo.py --cases 20 --dressed-cases 40 || status=1; \
+	$(BIN)/python tools/eval_outfit.py --cases 40 || status=1; \
 	$(BIN)/python tools/eval_garments.py --shapes 5 || status=1; \
 	$(BIN)/python tools/eval_hair_clips.py || status=1; \
 	$(BIN)/python tools/eval_wardrobe.py --frame-step 2 || status=1; \

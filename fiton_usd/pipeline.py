@@ -440,7 +440,8 @@ def dress_build(result: BuildResult, root: str | Path, *, force: bool = False, p
         raise InputError("this build has no outfit reading: build with dress=True (fiton build --dress) and a "
                          "person mask")
     root = Path(root)
-    ids = tuple(g.id for g in list_garments())
+    # every catalogue garment the avatar can wear: shoes are bound to open-body's feet
+    ids = tuple(g.id for g in list_garments() if g.slot != "feet" or result.report.get("model") == "open-body")
     default, colours = _outfit_selection(outfit, ids)
     name = result.avatar.name
     return dress(DressRequest(avatar=root, garments=ids, out=root.parent / f"{name}{LOOK_SUFFIX}", name=name,

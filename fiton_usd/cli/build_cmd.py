@@ -118,13 +118,17 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="the hair: auto (default) reads the style and colour from the photo, none keeps the head "
                         "bald, a catalogue id (`fiton hair list`) takes that style in the photo's colour; written "
                         "as the hair build step (mute it for the bald avatar)")
+    p.add_argument("--dress", action="store_true",
+                   help="also dress the avatar as in the photo: every catalogue garment fitted, the outfit read "
+                        "from the photo (sleeves, legs, outer layer, colours) as the default selection, written "
+                        "beside it as NAME.look.usda; fit.json's outfit says what was read and why")
     add_observation_inputs(p)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     from .._atomic import check_output_folder
-    from ..pipeline import BuildRequest, build, write_build
+    from ..pipeline import BuildRequest, build, dress_build, write_build
     from ..usd.outputs import avatar_folder_kind
 
     _check_person_flags(args)  # the flags as typed, with a hint at the unit, before anything is touched
@@ -134,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
                            head=None if args.head.lower() == "none" else args.head,
                            keypoints=args.keypoints and Path(args.keypoints), mask=args.mask and Path(args.mask),
                            person=args.person, height_m=args.height, distance_m=args.distance, sex=args.sex,
-                           weight_kg=args.weight, age_years=args.age, hair=args.hair)
+                           weight_kg=args.weight, age_years=args.age, hair=args.hair, dress=args.dress)
     check_output_folder(out, "avatar", force=args.force, inputs=request.inputs,
                         recognise=avatar_folder_kind)  # before any work
     result = build(request)  # its warnings are logged as it finds them
@@ -142,4 +146,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {root}, fit.json, overlay.png: median keypoint error "
           f"{np.nanmedian(result.fit.residual_px):.1f} px, {result.report['timings']['total_s']:.1f} s")
     print(_summary(result.report))
+    if args.dress and result.report.get("outfit"):
+        dressed = dress_build(result, root, force=args.force)
+        outfit = ", ".join(f"{slot}={gid}" for slot, gid in dressed.default.items())
+        print(f"wrote {dressed.look}: {len(dressed.fitted)} garments, the photo's outfit {outfit} selected")
     return 0

@@ -20,10 +20,14 @@ METHODS = ("surface", "regression", "drape")
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subcommand(sub, "dress", HELP)
     p.add_argument("avatar", metavar="AVATAR.usda", help="the avatar's root layer")
-    p.add_argument("--garments", required=True, metavar="ID,ID,…",
+    p.add_argument("--garments", metavar="ID,ID,…",
                    help="catalogue garment ids, any number per slot (each slot is a variant set of them all "
                         "plus none), e.g. tshirt,longsleeve,trousers,shorts,skirt,dress,jacket; "
-                        "`fiton garment list` shows the catalogue")
+                        "`fiton garment list` shows the catalogue (default with --like: all of them)")
+    p.add_argument("--like", metavar="PHOTO",
+                   help="a photo whose outfit the look's default selection matches: per slot the nearest "
+                        "garment, tinted with the photo's colours (--default wins); warns when the photo's person "
+                        "seems another than the avatar's")
     p.add_argument("--default", action="append", default=[], type=variant_selection, metavar="SLOT=ID",
                    help="the look's default outfit for SLOT (repeatable; ID may be none); other slots wear "
                         "their first garment, and a dress only when no top or bottom is given")
@@ -53,10 +57,13 @@ def run(args: argparse.Namespace) -> int:
     defaults = dict(args.default)
     if len(defaults) != len(args.default):
         raise InputError("--default: one selection per slot")
-    request = DressRequest(avatar=avatar, garments=_garment_ids(args.garments), out=out, default=defaults or None,
+    if args.garments is None and args.like is None:
+        raise InputError("give --garments ID,ID,… (`fiton garment list` shows the catalogue) or --like PHOTO")
+    garments = () if args.garments is None else _garment_ids(args.garments)
+    request = DressRequest(avatar=avatar, garments=garments, out=out, default=defaults or None,
                            method=args.method, catalog=Path(args.catalog) if args.catalog else None,
                            name=args.name or prim_name_from(out.stem, fallback="look"),  # 2024_look → _2024_look
-                           force=args.force)
+                           force=args.force, like=Path(args.like) if args.like else None)
     result = dress(request, progress=lambda _fit, line: print(line))
     outfit = ", ".join(f"{slot}={gid}" for slot, gid in result.default.items())
     print(f"wrote {result.look} ({len(result.fitted)} garments in {result.seconds:.1f} s; default outfit {outfit}; "
