@@ -258,12 +258,36 @@ def _read_photo_outfit(obs, gain) -> tuple[object | None, list[str]]:
     return reading, [f"outfit: {w}" for w in reading.warnings]
 
 
-def _outfit_selection(outfit: dict, ids) -> tuple[dict, dict]:
-    """A reading's (``OutfitReading.as_dict()``) default selection (slot → id or ``none``) and tints among ``ids``."""
-    from .fit.outfit import SLOTS
+def _layer_data(value):
+    """``value`` without its None entries: customLayerData holds no empty values (USD warns and skips them)."""
+    if isinstance(value, dict):
+        return {k: _layer_data(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list | tuple):
+        return [_layer_data(v) for v in value if v is not None]
+    return value
 
-    default = {slot: (gid if gid in ids else "none") for slot, gid in outfit["choice"].items()
-               if slot in SLOTS and slot != "feet"}  # feet are not read: the look's own default shoe
+
+def _outfit_selection(outfit: dict, infos) -> tuple[dict, dict]:
+    """A reading's (``OutfitReading.as_dict()``) default selection and tints among the look's garments ``infos``.
+
+    Per slot the look has garments for: the garment read (``none`` where the reading saw none);
+    a garment read that the look lacks leaves the slot to the look's own default. Feet are not
+    read: the look's own default shoe.
+    """
+    ids = {g.id for g in infos}
+    slots = {g.slot for g in infos} - {"feet"}
+    choice = outfit["choice"]
+    if choice.get("full") and choice["full"] not in ids:  # a dress the look lacks: not a look without top and bottom
+        slots -= {"top", "bottom"}
+    default = {}
+    for slot, gid in choice.items():
+        if slot not in slots:
+            continue
+        if gid is None or gid in ids:
+            default[slot] = gid or "none"
+        else:
+            log.info("the photo shows %s (slot %s), which the look has not: the slot wears the look's default",
+                     gid, slot)
     colours = {gid: tuple(c) for gid, c in outfit["tint_linear"].items() if gid in ids}
     return default, colours
 
@@ -441,11 +465,12 @@ def dress_build(result: BuildResult, root: str | Path, *, force: bool = False, p
                          "person mask")
     root = Path(root)
     # every catalogue garment the avatar can wear: shoes are bound to open-body's feet
-    ids = tuple(g.id for g in list_garments() if g.slot != "feet" or result.report.get("model") == "open-body")
-    default, colours = _outfit_selection(outfit, ids)
+    infos = [g for g in list_garments() if g.slot != "feet" or result.report.get("model") == "open-body"]
+    ids = tuple(g.id for g in infos)
+    default, colours = _outfit_selection(outfit, infos)
     name = result.avatar.name
     return dress(DressRequest(avatar=root, garments=ids, out=root.parent / f"{name}{LOOK_SUFFIX}", name=name,
-                              default=default, colours=colours, record={"outfit": outfit}, force=force),
+                              default=default, colours=colours, record={"outfit": _layer_data(outfit)}, force=force),
                  progress=progress)
 
 
@@ -718,7 +743,7 @@ def _like_mismatch(avatar: Path, skin) -> tuple[dict, list[str]]:
                      "as another person); the outfit is matched all the same"]
 
 
-def _like_outfit(request: DressRequest, ids) -> tuple[dict, dict, dict, list[str]]:
+def _like_outfit(request: DressRequest, infos) -> tuple[dict, dict, dict, list[str]]:
     """``--like``: the photo's outfit as the look's default selection, tints and record, and warnings."""
     from .assemble.skin import estimate_skin
     from .capture import observe
@@ -731,8 +756,8 @@ def _like_outfit(request: DressRequest, ids) -> tuple[dict, dict, dict, list[str
     if reading is None:
         return {}, {}, {}, warnings
     outfit = reading.as_dict() | {"photo": str(request.like), "mismatch": mismatch}
-    default, colours = _outfit_selection(outfit, ids)
-    return default, colours, {"outfit": outfit}, warnings
+    default, colours = _outfit_selection(outfit, infos)
+    return default, colours, {"outfit": _layer_data(outfit)}, warnings
 
 
 #: Garments fitted at once (threads: numpy, scipy's trees and the relax release the GIL).
@@ -788,7 +813,7 @@ def dress(request: DressRequest, progress=None) -> DressResult:
             raise InputError(f"garment {info.id!r} (slot feet) is bound to open-body's feet; this avatar's body "
                              f"is {body.model!r}: leave the shoes out")
     like_default, like_colours, like_record, warnings = ({}, {}, {}, []) if request.like is None else \
-        _like_outfit(request, ids)
+        _like_outfit(request, infos)
     default = default_outfit(infos, {**like_default, **(request.default or {})} or None)
     colours = {**like_colours, **(request.colours or {})} or None
     record = {**like_record, **(request.record or {})} or None

@@ -270,3 +270,16 @@ def test_build_with_dress_writes_the_photo_matched_look_beside_the_avatar(tmp_pa
     record = dict(Usd.Stage.Open(str(dressed.look)).GetRootLayer().customLayerData)["fiton"]
     assert record["outfit"]["choice"]["full"] == "dress"
     assert {"tshirt", "longsleeve", "trousers", "shorts", "skirt"} <= {f.garment.info.id for f in dressed.fitted}
+
+
+def test_the_reading_selects_only_what_the_look_has():
+    from fiton_usd.pipeline import _outfit_selection
+
+    outfit = {"choice": {"top": None, "bottom": None, "full": "dress", "outer": "jacket", "feet": None},
+              "tint_linear": {"dress": [0.2, 0.03, 0.05], "jacket": [0.4, 0.4, 0.4]}}
+    default, colours = _outfit_selection(outfit, CATALOGUE)
+    assert default == {"top": "none", "bottom": "none", "full": "dress", "outer": "jacket"}  # feet: the look's own
+    assert colours == {"dress": (0.2, 0.03, 0.05), "jacket": (0.4, 0.4, 0.4)}
+    tops_and_bottoms = [g for g in CATALOGUE if g.slot in ("top", "bottom")]
+    default, colours = _outfit_selection(outfit, tops_and_bottoms)
+    assert default == {} and colours == {}  # the dress is not in this look: its own default, not a bare body

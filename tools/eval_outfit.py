@@ -14,7 +14,10 @@ and a confusion table per slot.
 
 The rules' thresholds (``fiton_usd/fit/outfit.py``) were tuned looking at the
 even cases only: the odd cases are the held-out split the targets are checked
-on; the even and all-case figures are shown beside them.
+on; the even and all-case figures are shown beside them. The split is also the
+set's sex split (``synth_people`` draws even cases female, odd male, and
+dresses and skirts only for women): the held-out cases hold no dress or skirt
+and more jackets over a top.
 
 Writes ``outfit.md`` and ``outfit.json`` into ``--out``, prints the table and
 exits 1 when a target is missed on the held-out split.
@@ -100,7 +103,8 @@ def met(key: str, value: float) -> bool:
 def report(splits: dict, rows: list[dict], seed: int) -> str:
     lines = ["# Outfit matching on the synthetic dressed photos", "",
              f"Seed {seed}, dressed generator version {synth_people.GENERATOR_VERSIONS['dressed']}; "
-             "the rules were tuned on the even cases, the odd ones are held out (the targets are checked on them).",
+             "the rules were tuned on the even cases, the odd ones are held out (the targets are checked on them); "
+             "even cases are the women, odd the men (no dress or skirt among them).",
              "", "| figure | target | " + " | ".join(splits) + " |", "|---|---|" + "---|" * len(splits)]
     for key, (what, target, kind) in TARGETS.items():
         cells = [f"{s[key]:.3g}{'' if met(key, s[key]) else ' ✗'}" for s in splits.values()]
