@@ -517,7 +517,7 @@ def read_outfit(photo: np.ndarray, garments, *, keypoints: np.ndarray, person_ma
     torso_hem = float(np.median([b[0] for b in breaks])) if breaks else float("nan")
     hem_contrast = float(np.median([b[1] for b in breaks])) if breaks else float("nan")
 
-    # the bottom's colour: thigh strips from the crotch to above the hem, and the gap
+    # the bottom's colour: the leg strips from below the crotch to above the hem (at most the ankles)
     bottom_px = []
     for cover, pixels in leg_strips:
         if not np.isfinite(cover):
