@@ -838,6 +838,8 @@ def dress(request: DressRequest, progress=None) -> DressResult:
     for w in warnings:
         log.warning("%s", w)
     ordered = [fitted[g] for g in ids]
+    if warnings:  # the look keeps what its fit warned about (a body out of a garment's range, a fallback)
+        record = {**(record or {}), "warnings": list(warnings)}
     path = write_look(avatar, ordered, out, name=request.name, assets={g: p for g, (_, p) in loaded.items()},
                       default=default, colours=colours, record=record, force=request.force)
     figures = {gid: {k: v for k, v in f.figures.items() if k != "warnings"} for gid, f in fitted.items()}
