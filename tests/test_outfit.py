@@ -283,3 +283,11 @@ def test_the_reading_selects_only_what_the_look_has():
     tops_and_bottoms = [g for g in CATALOGUE if g.slot in ("top", "bottom")]
     default, colours = _outfit_selection(outfit, tops_and_bottoms)
     assert default == {} and colours == {}  # the dress is not in this look: its own default, not a bare body
+
+
+def test_a_bare_body_wears_nothing():
+    image, kp, mask = paint(legs="none", top=SKIN, sleeves="short")
+    reading = read(image, kp, mask)
+    assert reading.choice == {"top": None, "bottom": None, "full": None, "outer": None, "feet": None}
+    assert reading.evidence["torso_cloth"] < 0.5
+    assert reading.tint_linear == {}

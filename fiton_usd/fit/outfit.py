@@ -60,6 +60,9 @@ How slots are chosen (the rules, in order; thresholds tuned on the even cases of
     - **Top**: an arm cover past :data:`LONG_SLEEVE_COVER` is a long sleeve, else
       a t-shirt (whose catalogue sleeves reach the elbows). Under a jacket the
       top is unseen: the t-shirt is chosen and the rule says so.
+    - **Bare**: legs whose cover ends above :data:`BARE_COVER` wear no bottom, a
+      chest with less than :data:`BARE_TORSO` cloth no top (a naked body reads
+      as nothing, not as shorts and a t-shirt).
     - **Feet**: not read (shoes are rarely resolved at full-body sizes).
 
     A slot whose catalogue has no garment of the chosen category is left None,
@@ -141,6 +144,10 @@ GAP_LEVELS = (0.5, 0.7, 0.9, 1.1, 1.3, 1.5)
 GAP_ABOVE_HEM = 0.15
 
 #: Rules (tuned on the even cases of the synthetic dressed set: tools/eval_outfit.py).
+#: Legs whose cover ends above this (chain units: 1 knee) are bare: no bottom (swimwear is not catalogued).
+BARE_COVER = 0.2
+#: A chest (the torso box) with less than this share of cloth pixels is bare: no top.
+BARE_TORSO = 0.5
 #: Leg cover at or past this (chain units: 1 knee, 2 ankle, 3 big toe) is trousers: over the heel. The
 #: detector places the ankles of a long dress at its hem, so a dress reads up to 2.
 TROUSERS_HEM = 2.15
@@ -174,8 +181,9 @@ class OutfitReading:
     Attributes:
         choice: slot → catalogue garment id, or None (nothing, or not read: feet).
         evidence: JSON-ready measures: ``arm_cover`` and ``leg_cover`` (chain units, per side and the
-            median), ``leg_gap_cloth``, ``torso_hem``, ``neckline_delta_e``, ``dress_delta_e``, the
-            skin reference, and per slot the rule that chose (``rules``).
+            median), ``leg_gap_cloth``, ``torso_cloth`` (the chest's cloth share), ``torso_hem`` and
+            ``torso_hem_delta_e``, ``neckline_delta_e``, ``dress_delta_e``, the skin reference, the
+            gain, and per slot the rule that chose (``rules``).
         colour_lab: slot → the de-lit CIELAB colour ``(3,)`` of its garment (None: not seen).
         tint_linear: garment id → linear RGB ``(r, g, b)`` for the chosen garments whose colour was seen.
         confidence: slot → a margin in [0, 1]: how far the deciding measure is from its threshold.
@@ -496,7 +504,9 @@ def read_outfit(photo: np.ndarray, garments, *, keypoints: np.ndarray, person_ma
     yy, xx = np.mgrid[0:mask.shape[0], 0:mask.shape[1]]
     rel = np.stack([xx + 0.5 - neck[0], yy + 0.5 - neck[1]], -1)
     along, across = rel @ down / max(torso_len, 1e-9), rel @ side / max(shoulder_w, 1e-9)
-    torso_box = cloth & (along >= 0.2) & (along <= 0.8) & (np.abs(across) <= 0.3)
+    box = mask & (along >= 0.2) & (along <= 0.8) & (np.abs(across) <= 0.3)
+    torso_box = cloth & box
+    torso_cloth = float(torso_box.sum() / box.sum()) if box.any() else float("nan")
     neckline = cloth & (along >= 0.0) & (along <= 0.1) & (np.abs(across) <= 0.12)
     torso_lab = _robust_lab(lab[torso_box])
     neck_lab = _robust_lab(lab[neckline])
@@ -536,7 +546,10 @@ def read_outfit(photo: np.ndarray, garments, *, keypoints: np.ndarray, person_ma
     neckline_de = de(neck_lab, torso_lab)
     rules, confidence = {}, {}
     # legs
-    if np.isfinite(leg_cover) and leg_cover >= TROUSERS_HEM:
+    if np.isfinite(leg_cover) and leg_cover < BARE_COVER:
+        lower = None
+        rules["bottom"] = f"bare legs: leg cover {leg_cover:.2f} < {BARE_COVER}"
+    elif np.isfinite(leg_cover) and leg_cover >= TROUSERS_HEM:
         lower = "trousers"
         rules["bottom"] = f"leg cover {leg_cover:.2f} >= {TROUSERS_HEM} (over the heels)"
         confidence["bottom"] = min(1.0, (leg_cover - TROUSERS_HEM) / 0.3)
@@ -590,7 +603,9 @@ def read_outfit(photo: np.ndarray, garments, *, keypoints: np.ndarray, person_ma
     else:
         dress_de = float("nan")
         rules["full"] = "no skirt part"
-    if full is None:
+    if full is None and not jacket and np.isfinite(torso_cloth) and torso_cloth < BARE_TORSO:
+        rules["top"] = f"a bare torso: {torso_cloth:.2f} of the chest is cloth (< {BARE_TORSO})"
+    elif full is None:
         if jacket:
             upper = "tshirt"
             rules["top"] = "hidden under the jacket: the t-shirt"
@@ -637,7 +652,8 @@ def read_outfit(photo: np.ndarray, garments, *, keypoints: np.ndarray, person_ma
         if gid is not None and c is not None:
             tints[gid] = tuple(float(v) for v in srgb_to_linear(lab_to_srgb(np.asarray(c))))
     evidence = {"arm_cover": {**arm, "median": arm_cover}, "leg_cover": {**leg, "median": leg_cover},
-                "leg_gap_cloth": gap, "torso_hem": torso_hem, "torso_hem_delta_e": hem_contrast,
+                "leg_gap_cloth": gap, "torso_cloth": torso_cloth, "torso_hem": torso_hem,
+                "torso_hem_delta_e": hem_contrast,
                 "neckline_delta_e": neckline_de, "dress_delta_e": dress_de,
                 "skin_reference": "face" if reference is not None else "locus",
                 "skin_pixels": int(skin.sum()), "cloth_pixels": int(cloth.sum()), "rules": rules,
