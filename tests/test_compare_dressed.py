@@ -153,3 +153,21 @@ def test_region_delta_e_is_zero_for_the_photo_itself_and_grows_with_a_tint():
     moved = region_delta_e(photo, tinted, mask, regions)
     assert moved["top"] > 10 and moved["bottom"] == 0.0
     assert region_delta_e(photo, photo, np.zeros_like(mask), regions)["top"] is None  # nothing covered
+
+
+def test_the_dressed_evaluation_reads_true_colours_and_reports_the_median_against_the_target():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    import eval_dressed
+
+    truth = {"fabrics": {"/D000Look/Character/Garments/full/dress/Looks/Fabric/PreviewSurface": [0.4, 0.1, 0.1],
+                         "/D000Look/Character/Garments/outer/jacket/Looks/Fabric/PreviewSurface": [0.4, 0.4, 0.4]}}
+    assert eval_dressed._colours(truth) == {"dress": (0.4, 0.1, 0.1), "jacket": (0.4, 0.4, 0.4)}
+    rows = [{"case": f"D{k}", "iou_dressed": v, "iou_undressed": v - 0.1, "de_top": None} for k, v in
+            enumerate((0.95, 0.85, 0.92))]
+    lines, iou, met = eval_dressed.report(rows, seed=11, outfit="truth", seconds=1.0)
+    assert iou == pytest.approx(0.92) and met
+    assert any("dressed silhouette IoU, median | 0.920 | ≥ 0.9 | yes" in line for line in lines)
+    assert not eval_dressed.report(rows[1:2], seed=11, outfit="truth", seconds=1.0)[2]

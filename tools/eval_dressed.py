@@ -7,7 +7,10 @@ never rendered again here) is built as users build it
 silhouette IoU of the render's figure (no floor) against the photo's person
 mask as the detector finds it, and ΔE2000 per region (hair, face, top, bottom)
 between the render and the photo. The undressed avatar is measured the same
-way, as the comparison the paper made before looks existed.
+way, as the comparison the paper made before looks existed, and so is the case's
+true look through its true camera: the ceiling of the figures (what the
+detector's mask and our studio lights against the photo's leave of a perfect
+reconstruction).
 
 ``--outfit truth`` (the default) dresses the avatar in the case's true outfit,
 tinted with the true fabric colours, through ``pipeline.dress`` without pose
@@ -56,6 +59,17 @@ def _colours(truth: dict) -> dict[str, tuple[float, ...]]:
     return out
 
 
+def truth_row(truth: dict, folder: Path) -> dict:
+    """The true look's figures: rendered by ``photo_match`` through the true camera (the figures' ceiling)."""
+    from fiton_usd.pipeline import photo_match
+
+    camera = {k: truth["camera"][k] for k in ("K", "R", "t", "width", "height")}
+    look = folder / "look" / f"{truth['name']}.usda"
+    true = photo_match(look, camera, folder / truth["photo"], side=SIDE_PX, spp=SPP)
+    return {"iou_truth": true["silhouette_iou"],
+            **{f"de_{r}_truth": (true["delta_e2000"] or {}).get(r) for r in REGIONS}}
+
+
 def score_case(index: int, seed: int, cache: Path, outfit: str) -> dict:
     """One case's row: dressed and undressed IoU, ΔE per region, seconds."""
     from fiton_usd import models
@@ -91,6 +105,7 @@ def score_case(index: int, seed: int, cache: Path, outfit: str) -> dict:
     for region in REGIONS:
         row[f"de_{region}"] = (ours["delta_e2000"] or {}).get(region)
         row[f"de_{region}_undressed"] = (bare["delta_e2000"] or {}).get(region)
+    row |= truth_row(truth, folder)
     row |= {"build_s": build_s, "dress_s": dress_s, "case_s": time.perf_counter() - t0}
     return row
 
@@ -106,8 +121,31 @@ def _median(rows: list[dict], key: str) -> float:
     return float(np.median(values)) if values else float("nan")
 
 
-COLUMNS = ["case", "outfit_true", "outfit", "iou_dressed", "iou_undressed", "de_hair", "de_face", "de_top",
-           "de_bottom", "de_top_undressed", "de_bottom_undressed", "build_s", "dress_s"]
+COLUMNS = ["case", "outfit_true", "outfit", "iou_dressed", "iou_undressed", "iou_truth", "de_hair", "de_face",
+           "de_top", "de_bottom", "de_top_undressed", "de_bottom_undressed", "de_top_truth", "de_bottom_truth",
+           "build_s", "dress_s"]
+
+
+def report(rows: list[dict], *, seed: int, outfit: str, seconds: float) -> tuple[list[str], float, bool]:
+    """The markdown report's lines, the median dressed IoU and whether it meets the target."""
+    iou = _median(rows, "iou_dressed")
+    met = iou >= TARGET_IOU
+    lines = ["# Dressed comparison", "",
+             f"{len(rows)} cases of the dressed set (seed {seed}), outfit: {outfit}; each rendered in "
+             f"the photo's camera ({SIDE_PX} px, {SPP} spp, denoised) by fiton_usd.pipeline.photo_match.", "",
+             "| figure | value | target | met |", "| --- | --- | --- | --- |",
+             f"| dressed silhouette IoU, median | {iou:.3f} | ≥ {TARGET_IOU} | {'yes' if met else 'no'} |",
+             f"| undressed silhouette IoU, median | {_median(rows, 'iou_undressed'):.3f} | | |",
+             f"| the true look's silhouette IoU, median (the ceiling) | {_median(rows, 'iou_truth'):.3f} | | |"]
+    for region in REGIONS:
+        lines.append(f"| ΔE2000 {region}, median: dressed / undressed / true look | "
+                     f"{_fmt(_median(rows, f'de_{region}'))} / {_fmt(_median(rows, f'de_{region}_undressed'))} / "
+                     f"{_fmt(_median(rows, f'de_{region}_truth'))} | | |")
+    lines += ["", f"Total {seconds:.0f} s ({_median(rows, 'case_s'):.0f} s a case median: "
+              f"build {_median(rows, 'build_s'):.0f} s, dress {_median(rows, 'dress_s'):.0f} s).", "",
+              "| " + " | ".join(COLUMNS) + " |", "|" + " --- |" * len(COLUMNS)]
+    lines += ["| " + " | ".join(_fmt(r.get(c)) for c in COLUMNS) + " |" for r in rows]
+    return lines, iou, met
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -136,21 +174,7 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(row)
         print(f"dressed {i:3d} ({row['case_s']:5.1f} s): " + ", ".join(f"{k} {_fmt(row.get(k))}"
                                                                      for k in COLUMNS[1:]), flush=True)
-    iou = _median(rows, "iou_dressed")
-    met = iou >= TARGET_IOU
-    lines = ["# Dressed comparison", "",
-             f"{len(rows)} cases of the dressed set (seed {args.seed}), outfit: {args.outfit}; each rendered in "
-             f"the photo's camera ({SIDE_PX} px, {SPP} spp, denoised) by fiton_usd.pipeline.photo_match.", "",
-             "| figure | value | target | met |", "| --- | --- | --- | --- |",
-             f"| dressed silhouette IoU, median | {iou:.3f} | ≥ {TARGET_IOU} | {'yes' if met else 'no'} |",
-             f"| undressed silhouette IoU, median | {_median(rows, 'iou_undressed'):.3f} | | |"]
-    for region in REGIONS:
-        lines.append(f"| ΔE2000 {region}, median (undressed) | {_fmt(_median(rows, f'de_{region}'))} "
-                     f"({_fmt(_median(rows, f'de_{region}_undressed'))}) | | |")
-    lines += ["", f"Total {time.perf_counter() - started:.0f} s ({_median(rows, 'case_s'):.0f} s a case median: "
-              f"build {_median(rows, 'build_s'):.0f} s, dress {_median(rows, 'dress_s'):.0f} s).", "",
-              "| " + " | ".join(COLUMNS) + " |", "|" + " --- |" * len(COLUMNS)]
-    lines += ["| " + " | ".join(_fmt(r.get(c)) for c in COLUMNS) + " |" for r in rows]
+    lines, iou, met = report(rows, seed=args.seed, outfit=args.outfit, seconds=time.perf_counter() - started)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "dressed_compare.md").write_text("\n".join(lines) + "\n")
     (args.out / "dressed_compare.json").write_text(json.dumps(rows, indent=1) + "\n")
