@@ -267,7 +267,8 @@ def test_build_with_dress_writes_the_photo_matched_look_beside_the_avatar(tmp_pa
     assert dressed.look == tmp_path / "Ann" / "Ann.look.usda"
     assert dressed.default["full"] == "dress" and dressed.default["outer"] == "jacket"
     assert dressed.default["top"] == "none" and dressed.default["bottom"] == "none"
-    record = dict(Usd.Stage.Open(str(dressed.look)).GetRootLayer().customLayerData)["fiton"]
+    stage = Usd.Stage.Open(str(dressed.look))
+    record = dict(stage.GetRootLayer().customLayerData)["fiton"]
     assert record["outfit"]["choice"]["full"] == "dress"
     assert {"tshirt", "longsleeve", "trousers", "shorts", "skirt"} <= {f.garment.info.id for f in dressed.fitted}
 
