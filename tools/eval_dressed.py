@@ -12,11 +12,14 @@ true look through its true camera: the ceiling of the figures (what the
 detector's mask and our studio lights against the photo's leave of a perfect
 reconstruction).
 
-``--outfit truth`` (the default) dresses the avatar in the case's true outfit,
-tinted with the true fabric colours, through ``pipeline.dress`` without pose
-correctives (the photo clip is what is measured); ``--outfit photo`` lets the
-build read the outfit (``BuildRequest(dress=True)``, ``pipeline.dress_build``:
-every catalogue garment fitted, minutes a case).
+``--outfit photo`` (the default) is ``fiton build --dress``'s outfit: the build
+reads it from the photo (``BuildRequest(dress=True)``) and the avatar is dressed
+in the garments read, tinted with the photo's colours, as the photo-matched
+look's default outfit selects them (``pipeline._outfit_selection``). Only those
+garments are fitted, without pose correctives (the photo clip is what is
+measured): ``pipeline.dress_build`` fits the whole catalogue, minutes a case.
+``--outfit truth`` dresses the avatar in the case's true outfit, tinted with the
+true fabric colours: the figure without the outfit reading's errors.
 
 Writes ``dressed_compare.md`` and ``dressed_compare.json`` into ``--out``, prints
 the table, exits 1 when the median dressed IoU misses the issue's 0.90.
@@ -88,18 +91,28 @@ def score_case(index: int, seed: int, cache: Path, outfit: str) -> dict:
         root = write_build(result, Path(scratch) / name)
         t1 = time.perf_counter()
         if outfit == "photo":
-            from fiton_usd.pipeline import dress_build
+            from fiton_usd.pipeline import _outfit_selection
+            from fiton_usd.usd.garment import list_garments
 
-            dressed = dress_build(result, root)
+            default, colours = _outfit_selection(result.report["outfit"], list_garments())
+            worn = tuple(g for g in default.values() if g != "none")
+            dressed = None if not worn else dress(DressRequest(avatar=Path(root), garments=worn,
+                                         out=Path(root).parent / f"{name}.look.usda", name=name,
+                                         default={s: g for s, g in default.items() if g != "none"},
+                                         colours={g: colours[g] for g in worn if g in colours},
+                                         pose_correctives=False))
         else:
             dressed = dress(DressRequest(avatar=Path(root), garments=tuple(truth["outfit"]),
                                          out=Path(root).parent / f"{name}.look.usda", name=f"{name}Look",
                                          colours=_colours(truth), pose_correctives=False))
         dress_s = time.perf_counter() - t1
-        row["outfit"] = "+".join(v for v in dressed.default.values() if v != "none")
         camera = result.report["camera"]
-        ours = photo_match(dressed.look, camera, photo, side=SIDE_PX, spp=SPP)
         bare = photo_match(root, camera, photo, side=SIDE_PX, spp=SPP)
+        if dressed is None:  # the photo read no garment: the look is the avatar itself
+            row["outfit"], ours = "none", bare
+        else:
+            row["outfit"] = "+".join(v for v in dressed.default.values() if v != "none")
+            ours = photo_match(dressed.look, camera, photo, side=SIDE_PX, spp=SPP)
     row["iou_dressed"] = ours["silhouette_iou"]
     row["iou_undressed"] = bare["silhouette_iou"]
     for region in REGIONS:
@@ -152,9 +165,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cases", type=int, default=40, help="dressed cases, from the first (default: %(default)s)")
     parser.add_argument("--seed", type=int, default=11, help="the set's seed (default: %(default)s)")
-    parser.add_argument("--outfit", choices=("truth", "photo"), default="truth",
-                        help="the case's true outfit, or the one the build reads from the photo "
-                             "(default: %(default)s)")
+    parser.add_argument("--outfit", choices=("photo", "truth"), default="photo",
+                        help="the outfit the build reads from the photo (fiton build --dress's), or the case's "
+                             "true one (default: %(default)s)")
     parser.add_argument("--out", type=Path, default=ROOT / "renders" / "eval", help="report folder")
     parser.add_argument("--cache", type=Path, default=synth_people.CACHE, help="rendered cases (never re-rendered)")
     args = parser.parse_args(argv)
