@@ -22,7 +22,6 @@ from __future__ import annotations
 import json
 import logging
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -664,47 +663,35 @@ def _pose_correctives(avatar: Path, body, infos, fitted: dict) -> None:
     """Give every fitted garment its pose correctives (``garments.correctives``), inner layers first.
 
     Each garment is kept off the posed skin and off the corrected, posed garments it is
-    fitted over, at every key pose of the avatar's clips.
+    fitted over, at every key pose of the avatar's clips. The posed skin's collider of a key
+    is built once for all garments, a layer's only when a garment over it has vertices to
+    check near it (``collision.LazyCollider``).
     """
-    from .garments.collision import BodyCollider, UnionCollider
+    from .garments.collision import BodyCollider, LazyCollider, UnionCollider
     from .garments.correctives import corrective_shapes
     from .garments.fit import COLLISION_CLEARANCE
-    from .garments.wardrobe import beneath, fitting_levels
+    from .garments.wardrobe import beneath, fitting_order
     from .usd.skel import clip_key_poses
 
     started = time.perf_counter()
     keys = clip_key_poses(avatar)
-    skins: dict[int, BodyCollider] = {}
-    shells: dict[tuple[str, int], BodyCollider] = {}
-    posed: dict[str, list[np.ndarray]] = {}  # garment id → its corrected points in each key pose
-
-    def skin(k: int) -> BodyCollider:
-        if k not in skins:
-            skins[k] = BodyCollider(keys[k].body, body.triangles)
-        return skins[k]
-
-    def shell(gid: str, k: int) -> BodyCollider:
-        if (gid, k) not in shells:
-            shells[gid, k] = BodyCollider(posed[gid][k], fitted[gid].garment.mesh.triangles, shell=True)
-        return shells[gid, k]
-
-    def correct(info) -> None:
+    skins = [LazyCollider(lambda k=k: BodyCollider(keys[k].body, body.triangles), keys[k].body)
+             for k in range(len(keys))]
+    shells: dict[str, list] = {}  # garment id → its corrected posed shape's collider per key, built when asked
+    for info in fitting_order(infos):
         fit = fitted[info.id]
-        inner = [o.id for o in beneath(info, infos)]
+        inner = [shells[o.id] for o in beneath(info, infos)]
 
-        def collider(k: int):
-            return UnionCollider([skin(k), *(shell(o, k) for o in inner)]) if inner else skin(k)
+        def collider(k: int, inner=inner):
+            return UnionCollider([skins[k], *(layer[k] for layer in inner)]) if inner else skins[k]
 
         margin = fit.garment.fabric.thickness + COLLISION_CLEARANCE
         fit.correctives = corrective_shapes(fit, keys, collider, margin=margin, rest_body=body.points)
-        posed[info.id] = [c.posed for c in fit.correctives]
+        shells[info.id] = [LazyCollider(lambda c=c, t=fit.garment.mesh.triangles: BodyCollider(c.posed, t, shell=True),
+                                        c.posed) for c in fit.correctives]
         fit.figures["pose_correctives"] = {
             "keys": len(keys), "shapes": sum(bool(len(c.indices)) for c in fit.correctives),
             "max_push_mm": round(1000 * max((c.max_push_m for c in fit.correctives), default=0.0), 2)}
-
-    with ThreadPoolExecutor(max_workers=_workers()) as pool:  # a level's garments side by side
-        for level in fitting_levels(infos):
-            list(pool.map(correct, level))
     log.info("pose correctives for %d garments over %d key poses in %.2f s", len(infos), len(keys),
              time.perf_counter() - started)
 
@@ -760,16 +747,6 @@ def _like_outfit(request: DressRequest, infos) -> tuple[dict, dict, dict, list[s
     return default, colours, {"outfit": _layer_data(outfit)}, warnings
 
 
-#: Garments fitted at once (threads: numpy, scipy's trees and the relax release the GIL).
-FIT_WORKERS = 2
-
-
-def _workers() -> int:
-    import os
-
-    return max(1, min(FIT_WORKERS, os.cpu_count() or 1))
-
-
 def dress(request: DressRequest, progress=None) -> DressResult:
     """Fit ``request.garments`` to the avatar, each over the envelope of what it can be worn over, and write the look.
 
@@ -786,7 +763,7 @@ def dress(request: DressRequest, progress=None) -> DressResult:
     """
     from ._atomic import check_output_file
     from .garments.fit import METHODS, fit_garment
-    from .garments.wardrobe import beneath, default_outfit, fitting_levels, fitting_order
+    from .garments.wardrobe import beneath, default_outfit, fitting_order
     from .usd.garment import get_garments
     from .usd.look import check_look_path, read_body, write_look
     from .usd.outputs import layer_kind
@@ -818,11 +795,9 @@ def dress(request: DressRequest, progress=None) -> DressResult:
     colours = {**like_colours, **(request.colours or {})} or None
     record = {**like_record, **(request.record or {})} or None
     fitted: dict[str, object] = {}
-    with ThreadPoolExecutor(max_workers=_workers()) as pool:  # the garments of a level side by side
-        for level in fitting_levels(infos):
-            jobs = {info.id: pool.submit(fit_garment, loaded[info.id][0], body, method=request.method,
-                                         under=[fitted[o.id] for o in beneath(info, infos)]) for info in level}
-            fitted.update({gid: job.result() for gid, job in jobs.items()})
+    for info in fitting_order(infos):
+        fitted[info.id] = fit_garment(loaded[info.id][0], body, method=request.method,
+                                      under=[fitted[o.id] for o in beneath(info, infos)])
     for info in fitting_order(infos):
         fit = fitted[info.id]
         warnings += list(fit.figures.get("warnings", []))  # each names its garment

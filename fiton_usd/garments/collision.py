@@ -23,7 +23,7 @@ from ..errors import InputError, ShapeError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["BodyCollider", "UnionCollider", "closest_points_on_triangles", "push_out"]
+__all__ = ["BodyCollider", "UnionCollider", "LazyCollider", "closest_points_on_triangles", "push_out"]
 
 #: Below this distance (metres) the direction to the closest point is noise: the interpolated normal is used.
 _DIRECTION_EPSILON = 1e-9
@@ -224,11 +224,39 @@ class UnionCollider:
         for layer in self.layers[1:]:
             # a layer whose box, grown by ``reach``, misses a point cannot beat the first layer there
             near = np.flatnonzero(layer.near(points, self.reach))
+            if not len(near):
+                continue
             d, n, c = layer.signed_distance(points[near])
             take = d < distance[near]
             rows = near[take]
             distance[rows], normal[rows], closest[rows] = d[take], n[take], c[take]
         return distance, normal, closest
+
+
+class LazyCollider:
+    """A collider built on first use: :meth:`near` answers from the points' bounding box alone.
+
+    Args:
+        build: makes the collider (a :class:`BodyCollider`), called at most once.
+        points: ``(N, 3)`` the surface's points (for the box).
+    """
+
+    def __init__(self, build, points: np.ndarray):
+        points = np.asarray(points, dtype=np.float64)
+        self._build, self._collider = build, None
+        self._box = (points.min(axis=0), points.max(axis=0))
+
+    def near(self, points: np.ndarray, radius: float) -> np.ndarray:
+        """See :meth:`BodyCollider.near` (no collider is built)."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        low, high = self._box
+        return np.all((points >= low - radius) & (points <= high + radius), axis=1)
+
+    def signed_distance(self, points: np.ndarray):
+        """See :meth:`BodyCollider.signed_distance` (the collider is built the first time)."""
+        if self._collider is None:
+            self._collider = self._build()
+        return self._collider.signed_distance(points)
 
 
 #: Passes of :func:`push_out` over a union: a point pushed out of one layer may lie in another's margin.

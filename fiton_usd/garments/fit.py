@@ -473,15 +473,17 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
         in_range = trained is None or trained.in_range
         steps = relax_steps if relax_steps is not None else (
             garment.correction.relax_steps if garment.correction is not None else SURFACE_RELAX_STEPS)
-        if not quality.passed and fallback and method == "surface" and in_range and steps < SURFACE_RELAX_STEPS:
+        for longer in (max(CORRECTED_RELAX_CHOICES), SURFACE_RELAX_STEPS):
+            if quality.passed or not fallback or method != "surface" or not in_range or longer <= steps:
+                continue
             # first the cheap remedy: a longer relax spreads a local over-stretch (a jacket's hem pushed
             # out over a dress's flare: 2 torn edges after 0 steps, none after 8) before a 20-130 s drape
-            relaxed = _place(garment, body, method, collider, SURFACE_RELAX_STEPS, limit, time.perf_counter())
+            relaxed = _place(garment, body, method, collider, longer, limit, time.perf_counter())
             relaxed_quality = _check(garment, relaxed[0])
             if relaxed_quality.passed:
                 points, indices, weights = relaxed[:3]
                 figures.update(relaxed[3], fit_seconds=figures["fit_seconds"] + relaxed[3]["fit_seconds"],
-                               relaxed_longer=SURFACE_RELAX_STEPS)
+                               relaxed_longer=longer)
                 quality = relaxed_quality
         failed = not quality.passed
         if fallback and method != "drape" and ((trained is not None and not trained.in_range) or failed):

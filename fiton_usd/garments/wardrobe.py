@@ -30,7 +30,7 @@ from collections.abc import Mapping, Sequence
 from ..errors import InputError
 from ._types import SLOTS, GarmentInfo
 
-__all__ = ["compatible", "beneath", "fitting_order", "fitting_levels", "default_outfit", "combinations", "SLOT_ORDER",
+__all__ = ["compatible", "beneath", "fitting_order", "default_outfit", "combinations", "SLOT_ORDER",
            "NO_GARMENT", "EXCLUDED_BY_FULL"]
 
 #: The variant of each slot that wears nothing.
@@ -74,20 +74,6 @@ def fitting_order(infos: Sequence[GarmentInfo]) -> list[GarmentInfo]:
         return (1, 0, 0, i) if info.slot in _APART else (0, *_rank(info), i)
 
     return [infos[i] for i in sorted(range(len(infos)), key=key)]
-
-
-def fitting_levels(infos: Sequence[GarmentInfo]) -> list[list[GarmentInfo]]:
-    """``infos`` in groups that can be fitted side by side: each garment one level above all it goes over.
-
-    The wardrobe of the catalogue: [trousers, shorts, skirt, dress, shoes], [tshirt, longsleeve], [jacket].
-    """
-    depth: dict[str, int] = {}
-    for info in fitting_order(infos):
-        depth[info.id] = 1 + max((depth[o.id] for o in beneath(info, infos)), default=-1)
-    levels: list[list[GarmentInfo]] = [[] for _ in range(max(depth.values(), default=-1) + 1)]
-    for info in fitting_order(infos):
-        levels[depth[info.id]].append(info)
-    return levels
 
 
 def _check(infos: Sequence[GarmentInfo]) -> None:
