@@ -146,3 +146,24 @@ def weld_by_position(vertices: np.ndarray, faces: np.ndarray, *,
     rank[order] = np.arange(len(order))
     index_of = rank[group.ravel()]
     return vertices[np.sort(first)], index_of[faces], index_of
+
+
+def fan_triangulate(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """Fan-triangulate polygons (USD ``faceVertexCounts``/``faceVertexIndices``) → ``(F, 3) int64``.
+
+    Each polygon's triangles come together, in polygon order.
+    """
+    counts, indices = np.asarray(counts, dtype=np.int64), np.asarray(indices, dtype=np.int64)
+    if not len(counts):
+        return np.zeros((0, 3), dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    tris, faces = [], []
+    for k in range(1, int(counts.max()) - 1):
+        has = np.flatnonzero(counts > k + 1)
+        s = starts[has]
+        tris.append(np.stack([indices[s], indices[s + k], indices[s + k + 1]], axis=1))
+        faces.append(has)
+    if not tris:
+        return np.zeros((0, 3), dtype=np.int64)
+    order = np.argsort(np.concatenate(faces), kind="stable")
+    return np.concatenate(tris)[order].astype(np.int64)

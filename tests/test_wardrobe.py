@@ -131,11 +131,10 @@ def test_pose_correctives_keep_a_fitted_shirt_out_of_the_raised_arms_body_exactl
 def _mesh_triangles(stage, path):
     from pxr import UsdGeom
 
-    from fiton_usd.usd.look import _triangulate
+    from fiton_usd.geometry import fan_triangulate
 
     mesh = UsdGeom.Mesh(stage.GetPrimAtPath(path))
-    counts, indices = mesh.GetFaceVertexCountsAttr().Get(), mesh.GetFaceVertexIndicesAttr().Get()
-    return _triangulate(np.asarray(counts), np.asarray(indices))
+    return fan_triangulate(mesh.GetFaceVertexCountsAttr().Get(), mesh.GetFaceVertexIndicesAttr().Get())
 
 
 @pytest.fixture(scope="module")

@@ -66,14 +66,9 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def _triangles(mesh) -> np.ndarray:
-    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get())
-    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get())
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    out = []
-    for k in np.unique(counts):
-        faces = indices[starts[counts == k][:, None] + np.arange(k)]
-        out += [faces[:, [0, t, t + 1]] for t in range(1, k - 1)]
-    return np.concatenate(out).astype(np.int64)
+    from fiton_usd.geometry import fan_triangulate
+
+    return fan_triangulate(mesh.GetFaceVertexCountsAttr().Get(), mesh.GetFaceVertexIndicesAttr().Get())
 
 
 def inside_share(points: np.ndarray, surface: np.ndarray, triangles: np.ndarray, *, shell: bool = False) -> float:

@@ -126,11 +126,9 @@ def person_mask(photo) -> np.ndarray:
 
 def fan_triangles(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
     """``(T, 3)`` triangles of polygons given as USD ``faceVertexCounts`` and ``faceVertexIndices`` (fans)."""
-    counts, indices = np.asarray(counts, dtype=np.int64), np.asarray(indices, dtype=np.int64)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    tris = [np.stack([indices[starts[c > k + 1]], indices[starts[c > k + 1] + k], indices[starts[c > k + 1] + k + 1]],
-                     axis=1) for c in [counts] for k in range(1, int(counts.max(initial=2)) - 1)]
-    return np.concatenate(tris) if tris else np.zeros((0, 3), dtype=np.int64)
+    from fiton_usd.geometry import fan_triangulate
+
+    return fan_triangulate(counts, indices)
 
 
 def head_region_iou(stage_path, fit_camera: dict, true_mask: np.ndarray, row: float) -> tuple[float, float]:

@@ -46,6 +46,7 @@ from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt
 from .._atomic import atomic_path, atomic_write_text, check_output_file
 from ..errors import InputError, RunFailedError
 from ..garments._types import SLOTS, BodySurface, FittedGarment
+from ..geometry import fan_triangulate
 from ._schemas import AVATAR_API
 from .avatar import vertex_normals
 from .outputs import layer_kind, stage_dependencies, usd_write_errors
@@ -72,21 +73,6 @@ if set(LOOK_SLOTS) != set(SLOTS):  # pragma: no cover - a guard against the two 
 
 
 # ---------------------------------------------------------------------------------- the body
-def _triangulate(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
-    """Fan-triangulate polygons ``counts``/``indices`` → ``(F, 3) int64``, each polygon's triangles together."""
-    if not len(counts):
-        return np.zeros((0, 3), dtype=np.int64)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    tris, faces = [], []
-    for k in range(1, int(counts.max()) - 1):
-        has = np.flatnonzero(counts > k + 1)
-        s = starts[has]
-        tris.append(np.stack([indices[s], indices[s + k], indices[s + k + 1]], axis=1))
-        faces.append(has)
-    order = np.argsort(np.concatenate(faces), kind="stable")
-    return np.concatenate(tris)[order].astype(np.int64)
-
-
 def _skin_mesh(body: Usd.Prim) -> Usd.Prim | None:
     """The body's skin: ``Body/Skin`` if active, else the largest active skinned mesh under ``Body``."""
     skin = body.GetChild("Skin")
@@ -170,7 +156,7 @@ def read_body(avatar_path: str | Path) -> BodySurface:
         joint_weights = np.repeat(joint_weights, len(points), axis=0)
     shape = root.GetAttribute("fiton:avatar:shape").Get()
     return BodySurface(
-        points=points, triangles=_triangulate(counts, indices),
+        points=points, triangles=fan_triangulate(counts, indices),
         joint_names=tuple(p.rsplit("/", 1)[-1] for p in joint_paths), parents=parents,
         rest_joints=binds[:, 3, :3].copy(), joint_indices=joint_indices, joint_weights=joint_weights,
         model=str(root.GetAttribute("fiton:avatar:bodyModel").Get() or "open-body"),
