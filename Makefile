@@ -10,7 +10,7 @@ setup: $(STAMP)
 	@sh tools/setup_llvm.sh
 
 # Re-installs only when the project's metadata changes.
-$(STAMP): pyproject.toml tools/setup_venv.sh
+$(STAMP): pyproject.toml tools/setup_venv.sh tools/make_venv.sh
 	@sh tools/setup_venv.sh "$(PYTHON)" "$(VENV)"
 	@touch $@
 

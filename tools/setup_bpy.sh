@@ -28,21 +28,7 @@ if ! command -v "$PYTHON" >/dev/null 2>&1; then
     fi
 fi
 
-if [ ! -x "$VENV/bin/python" ]; then
-    if ! "$PYTHON" -m venv "$VENV" 2>/dev/null; then
-        rm -rf "$VENV"
-        if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
-            echo "setup-bpy: $PYTHON cannot create a venv; installing python3.11-venv"
-            apt-get update -qq
-            DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3.11-venv
-            "$PYTHON" -m venv "$VENV"
-        else
-            echo "setup-bpy: '$PYTHON -m venv' failed; install your distribution's venv package" \
-                 "(Debian: sudo apt-get install python3.11-venv) and run make again" >&2
-            exit 1
-        fi
-    fi
-fi
+sh "$(dirname "$0")/make_venv.sh" "$PYTHON" "$VENV" setup-bpy
 "$VENV/bin/python" -m pip install --quiet --upgrade pip
 "$VENV/bin/python" -m pip install --quiet "bpy==$BPY_VERSION"
 echo "setup-bpy: bpy $BPY_VERSION installed in $VENV"
