@@ -250,9 +250,8 @@ def test_the_stitched_head_has_the_arkit_shape_keys_the_stage_authors(avatar_in_
     arkit = list(open_head.expression_names)
     assert len(arkit) == 52 and "eyeBlinkLeft" in stitched["shape_keys"]
     assert stitched["shape_keys"] == authored
-    # the stage authors every ARKit shape that moves the skin; the open head's tongueOut moves none
-    still = {n for i, n in enumerate(arkit) if not np.abs(open_head.data.expression_dirs[..., i]).any()}
-    assert set(stitched["shape_keys"]) == set(arkit) - still and still <= {"tongueOut"}
+    # all 52 ARKit channels, the still ones too (the open head's tongueOut moves no skin vertex)
+    assert set(stitched["shape_keys"]) == set(arkit) and len(stitched["shape_keys"]) == 52
     assert stitched["shape_key_action"] is not None  # the held expression comes in as a shape-key action
 
 

@@ -186,6 +186,8 @@ def _author_geometry(stage: Usd.Stage, path: Sdf.Path, part: MeshPart) -> None:
     for shape_name in _moving_shapes(part):
         offsets = part.blend_shapes[shape_name]
         moving = np.flatnonzero(np.abs(offsets).max(axis=1) > 0)
+        if not len(moving):  # a channel the model cannot move (the open head's tongueOut): one still point
+            moving = np.zeros(1, dtype=np.int64)
         shape = UsdSkel.BlendShape.Define(stage, path.AppendChild(shape_name))
         shape.CreateOffsetsAttr(Vt.Vec3fArray.FromNumpy(offsets[moving].astype(np.float32)))
         shape.CreatePointIndicesAttr(Vt.IntArray.FromNumpy(moving.astype(np.int32)))
@@ -208,7 +210,12 @@ def _author_skinning(stage: Usd.Stage, path: Sdf.Path, part: MeshPart) -> None:
 
 
 def _moving_shapes(part: MeshPart) -> list[str]:
-    return [n for n, o in part.blend_shapes.items() if np.abs(o).max() > 0]
+    """The blend shapes a part carries: those that move it; on the face's mesh (most of its shapes
+    move it) every channel, still ones too, so clients see the whole ARKit set of 52."""
+    moving = [n for n, o in part.blend_shapes.items() if np.abs(o).max() > 0]
+    if len(moving) * 2 > len(part.blend_shapes):
+        return list(part.blend_shapes)
+    return moving
 
 
 def author_expression_weights(anim: UsdSkel.Animation, shapes: list[str], expression: dict[str, float],
