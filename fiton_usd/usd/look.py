@@ -451,6 +451,8 @@ def write_look(avatar_path: str | Path, fitted: Mapping[str, Iterable[FittedGarm
             garment.referenceList.prependedItems = [Sdf.Reference(f"./{fitted_path.name}", held.path),
                                                     Sdf.Reference(_relative(asset_files[gid], out_dir))]
             figures[gid] = {"slot": slot, **_author_fitted_cloth(_child(held, "Cloth"), f, skeleton_joints)}
+            if f.figures.get("over_shoes"):  # its hems pushed out of the look's shoes
+                figures[gid]["over_shoes"] = dict(f.figures["over_shoes"])
             if gid in colours:
                 _author_tint(garment, colours[gid])
                 figures[gid]["colour"] = [round(float(v), 4) for v in colours[gid]]
