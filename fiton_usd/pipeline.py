@@ -810,9 +810,7 @@ def dress(request: DressRequest, progress=None) -> DressResult:
     _hems_over_shoes(infos, fitted)
     if request.pose_correctives:
         _pose_correctives(avatar, body, infos, fitted)
-    for w in warnings:
-        log.warning("%s", w)
-    ordered = [fitted[g] for g in ids]
+    ordered = [fitted[g] for g in ids]  # (fit_garment logged its own warnings)
     if warnings:  # the look keeps what its fit warned about (a body out of a garment's range, a fallback)
         record = {**(record or {}), "warnings": list(warnings)}
     path = write_look(avatar, ordered, out, name=request.name, assets={g: p for g, (_, p) in loaded.items()},

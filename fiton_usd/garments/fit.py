@@ -486,7 +486,12 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
                                relaxed_longer=longer)
                 quality = relaxed_quality
         failed = not quality.passed
-        if fallback and method != "drape" and ((trained is not None and not trained.in_range) or failed):
+        # an in-range fit over inner layers that still fails after the longer relax is kept, with a warning:
+        # the drape over the same layers did no better in every case measured (the jacket over the
+        # wardrobe's dress: 5 torn edges surface, 16 draped, 67 s) — out of range, the drape is the answer
+        layered_failure = failed and bool(under) and in_range
+        if fallback and method != "drape" and ((trained is not None and not trained.in_range) or
+                                               (failed and not layered_failure)):
             reason = (trained.outside[0] if trained is not None and not trained.in_range else
                       f"its {method} fit has " + " and ".join(quality.problems()))
             if garment.pattern is None:
@@ -518,8 +523,9 @@ def fit_garment(garment: Garment, body: BodySurface, *, method: str = "surface",
                 warnings.append(f"{garment.info.id}: {trained.outside[0]}; kept the {method} fit (no fallback "
                                 "asked for)")
             if failed:
-                warnings.append(f"{garment.info.id}: its {method} fit has {' and '.join(quality.problems())}"
-                                + ("" if fallback else " (no fallback asked for)"))
+                why = (" (no fallback asked for)" if not fallback else
+                       f"; kept: over {len(under)} inner layers a drape does no better" if layered_failure else "")
+                warnings.append(f"{garment.info.id}: its {method} fit has {' and '.join(quality.problems())}{why}")
         for message in warnings:
             log.warning("%s", message)
         figures.update(checks=quality.figures(), stretch_max=round(quality.stretch_max, 4),

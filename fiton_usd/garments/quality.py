@@ -26,7 +26,7 @@ from __future__ import annotations
 import functools
 import itertools
 import logging
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -378,12 +378,13 @@ class RangeCheck:
     """Whether a body is one the garment's learned fit was trained on.
 
     Attributes:
-        in_range: every shape coefficient and every measure of the slot within the trained range.
+        in_range: every measure of the slot within the trained range.
         measures: ``{name: metres}`` of the body (the slot's :data:`SLOT_MEASURES`).
         ranges: ``{name: (low, high)}`` metres, the trained range of each.
-        outside: the measures (or shape coefficients) outside, in words: ``stature 2.05 m is outside
-            the 1.54–1.92 m its fit was trained on``.
+        outside: the measures outside, in words: ``stature 2.05 m is outside the 1.54–1.92 m its
+            fit was trained on``.
         shape_limit: ``(K,)`` the per-coefficient bound the learned correction is evaluated within.
+        clipped: shape coefficients beyond that bound, in words (the fit's checks decide on them).
     """
 
     in_range: bool
@@ -391,9 +392,10 @@ class RangeCheck:
     ranges: dict
     outside: list
     shape_limit: np.ndarray
+    clipped: list = field(default_factory=list)
 
     def figures(self) -> dict:
-        return {"in_range": self.in_range, "outside": list(self.outside),
+        return {"in_range": self.in_range, "outside": list(self.outside), "clipped": list(self.clipped),
                 "measures_m": {k: round(v, 3) for k, v in self.measures.items()},
                 "trained_m": {k: [round(lo, 3), round(hi, 3)] for k, (lo, hi) in self.ranges.items()}}
 
@@ -493,11 +495,11 @@ def check_range(garment_id: str, slot: str, shape_limit, shape: np.ndarray, meas
         value = measures[name]
         if not low <= value <= high:
             outside.append(f"{name} {value:.2f} m is outside the {low:.2f}–{high:.2f} m its fit was trained on")
-    beyond = [k for k in range(min(dims, len(shape))) if abs(shape[k]) > limit[k] + 1e-9]
-    beyond += list(range(dims, len(shape))) if np.any(np.abs(shape[dims:]) > 1e-9) else []
-    if beyond and not outside:  # a shape the measures do not show
-        k = beyond[0]
-        bound = f"±{limit[k]:.2f}" if k < dims else "0 (not learned)"
-        outside.append(f"shape coefficient {k} = {shape[k]:.2f} is outside the {bound} its fit was trained on")
+    # coefficients beyond the trained bound, with every measure in range: the correction is evaluated
+    # at the bound (never extrapolated) and the fit's own checks decide; a drape is not called for
+    # (a photo's avatar has 32 coefficients, the correction learns 10: all of them would drape)
+    clipped = [f"shape coefficient {k} = {shape[k]:.2f} is beyond the ±{limit[k]:.2f} its fit was trained on "
+               "(its correction is taken at the bound)"
+               for k in range(min(dims, len(shape))) if abs(shape[k]) > limit[k] + 1e-9]
     return RangeCheck(in_range=not outside, measures={n: measures[n] for n in names},
-                      ranges={n: ranges[n] for n in names}, outside=outside, shape_limit=limit)
+                      ranges={n: ranges[n] for n in names}, outside=outside, shape_limit=limit, clipped=clipped)
