@@ -791,6 +791,8 @@ def dress(request: DressRequest, progress=None) -> DressResult:
                              f"is {body.model!r}: leave the shoes out")
     like_default, like_colours, like_record, warnings = ({}, {}, {}, []) if request.like is None else \
         _like_outfit(request, infos)
+    for w in warnings:  # the photo's (a mismatch, an unread outfit); the fits log their own
+        log.warning("%s", w)
     default = default_outfit(infos, {**like_default, **(request.default or {})} or None)
     colours = {**like_colours, **(request.colours or {})} or None
     record = {**like_record, **(request.record or {})} or None
