@@ -107,14 +107,15 @@ def _blended_linear(joint_indices: np.ndarray, joint_weights: np.ndarray, transf
                      transforms[np.asarray(joint_indices), :3, :3])
 
 
-def _affected(rest: np.ndarray, posed: np.ndarray, rest_body: np.ndarray, body: np.ndarray, tree) -> np.ndarray:
+def _affected(rest: np.ndarray, posed: np.ndarray, rest_body: np.ndarray, body: np.ndarray) -> np.ndarray:
     """``(G,) bool``: garment vertices that moved, or lie (at rest) near skin that moved."""
+    from scipy.spatial import cKDTree
+
     out = np.linalg.norm(posed - rest, axis=1) > MOTION_M
     moved_skin = rest_body[np.linalg.norm(body - rest_body, axis=1) > MOTION_M]
     if len(moved_skin):
-        hits = tree.query_ball_point(moved_skin, AFFECTED_M, return_sorted=False)
-        ids = np.unique(np.concatenate([np.asarray(h, dtype=np.int64) for h in hits] or [np.zeros(0, np.int64)]))
-        out[ids] = True
+        distance = cKDTree(moved_skin).query(rest, distance_upper_bound=AFFECTED_M, workers=-1)[0]
+        out |= np.isfinite(distance)
     return out
 
 
@@ -143,11 +144,6 @@ def corrective_shapes(fitted: FittedGarment, keys: list[KeyPose], colliders: lis
         raise ShapeError(f"{len(keys)} key poses but {len(colliders)} colliders; give one per key")
     collider_of = colliders if callable(colliders) else colliders.__getitem__
     rest = np.asarray(fitted.points, dtype=np.float64)
-    tree = None
-    if rest_body is not None:
-        from scipy.spatial import cKDTree
-
-        tree = cKDTree(rest)
     out = []
     for k, key in enumerate(keys):
         transforms = np.asarray(key.transforms, dtype=np.float64)
@@ -155,8 +151,7 @@ def corrective_shapes(fitted: FittedGarment, keys: list[KeyPose], colliders: lis
             raise ShapeError(f"key {key.name}: transforms have shape {transforms.shape}; the garment is skinned "
                              f"to {len(fitted.joint_names)} joints")
         posed = linear_blend_skin(rest, fitted.joint_indices, fitted.joint_weights, transforms)
-        check = np.ones(len(rest), dtype=bool) if rest_body is None else _affected(rest, posed, rest_body, key.body,
-                                                                                  tree)
+        check = np.ones(len(rest), dtype=bool) if rest_body is None else _affected(rest, posed, rest_body, key.body)
         pushed = posed.copy()
         if check.any():
             collider = collider_of(k)

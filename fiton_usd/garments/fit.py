@@ -106,11 +106,15 @@ def _triangle_frames(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     return np.stack([e1, e2, n], axis=1)
 
 
-def bind_to_surface(points: np.ndarray, body_points: np.ndarray, body_triangles: np.ndarray) -> SurfaceBinding:
-    """Bind ``points (G, 3)`` to the closest points of the body surface ``(V, 3)``, ``(F, 3)``."""
+def bind_to_surface(points: np.ndarray, body_points: np.ndarray, body_triangles: np.ndarray, *,
+                    closest=None) -> SurfaceBinding:
+    """Bind ``points (G, 3)`` to the closest points of the body surface ``(V, 3)``, ``(F, 3)``.
+
+    ``closest``: :func:`~.skinning.closest_points` of the same arguments, when already known.
+    """
     from .skinning import closest_points
 
-    tri, bary, _, closest = closest_points(points, body_points, body_triangles)
+    tri, bary, _, closest = closest if closest is not None else closest_points(points, body_points, body_triangles)
     frames = _triangle_frames(body_points, body_triangles)[tri]
     offset = np.einsum("gij,gj->gi", frames, points - closest)
     return SurfaceBinding(np.asarray(tri, dtype=np.int64), np.asarray(bary, dtype=np.float64), offset)
@@ -171,14 +175,15 @@ def _collider(body: BodySurface, under):
 @functools.lru_cache(maxsize=16)
 def _template_data(garment_id: str, points_bytes: bytes, triangles_bytes: bytes):
     """Binding to the template body and skin weights of a catalogue garment (both shape-independent)."""
-    from .skinning import transfer_weights
+    from .skinning import closest_points, transfer_weights
 
     points = np.frombuffer(points_bytes, dtype=np.float64).reshape(-1, 3)
     triangles = np.frombuffer(triangles_bytes, dtype=np.int64).reshape(-1, 3)
     template = template_body()
-    binding = bind_to_surface(points, template.points, template.triangles)
+    closest = closest_points(points, template.points, template.triangles)  # once, for the binding and the weights
+    binding = bind_to_surface(points, template.points, template.triangles, closest=closest)
     # open-body's skin weights are the same for every shape, so the template's transfer holds for all
-    indices, weights = transfer_weights(points, triangles, template)
+    indices, weights = transfer_weights(points, triangles, template, closest=closest)
     return binding, indices, weights
 
 

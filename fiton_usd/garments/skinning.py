@@ -301,7 +301,8 @@ def _check_body(body: BodySurface) -> tuple[np.ndarray, np.ndarray, int]:
 
 
 def match_weights(garment_points: np.ndarray, garment_triangles: np.ndarray, body: BodySurface, *,
-                  max_distance: float = TRANSFER_MAX_DISTANCE, max_angle_deg: float = TRANSFER_MAX_ANGLE_DEG):
+                  max_distance: float = TRANSFER_MAX_DISTANCE, max_angle_deg: float = TRANSFER_MAX_ANGLE_DEG,
+                  closest=None):
     """Step 1 of :func:`transfer_weights`: the body's weights at each garment vertex's closest point.
 
     Args:
@@ -311,6 +312,7 @@ def match_weights(garment_points: np.ndarray, garment_triangles: np.ndarray, bod
         max_distance: metres; farther vertices are not matched.
         max_angle_deg: largest angle between the garment's vertex normal (or its
             opposite: either winding) and the body's normal at the closest point.
+        closest: :func:`closest_points` of the garment on the body, when already known.
 
     Returns:
         ``weights (G, J) float64`` barycentric blends of the body's weights (rows
@@ -325,7 +327,7 @@ def match_weights(garment_points: np.ndarray, garment_triangles: np.ndarray, bod
     if not 0 < max_angle_deg <= 180:
         raise InputError(f"max_angle_deg must be in (0, 180], got {max_angle_deg!r}")
     # 1. Closest body point of every garment vertex.
-    tri, bary, dist, _ = closest_points(points, body_points, body_tri)
+    tri, bary, dist, _ = closest if closest is not None else closest_points(points, body_points, body_tri)
     corners = body_tri[tri]  # (G, 3) body vertex ids
     # 2. Normals: the garment's per vertex, the body's interpolated at the closest point.
     body_n = np.einsum("gc,gcd->gd", bary, vertex_normals(body_points, body_tri)[corners])
@@ -491,7 +493,7 @@ def limit_influences(weights: np.ndarray, max_influences: int = MAX_SKIN_INFLUEN
 def transfer_weights(garment_points: np.ndarray, garment_triangles: np.ndarray, body: BodySurface, *,
                      max_distance: float = TRANSFER_MAX_DISTANCE, max_angle_deg: float = TRANSFER_MAX_ANGLE_DEG,
                      smoothing_iterations: int = TRANSFER_SMOOTHING_ITERATIONS,
-                     max_influences: int = MAX_SKIN_INFLUENCES, laplacian: str = "cotangent"):
+                     max_influences: int = MAX_SKIN_INFLUENCES, laplacian: str = "cotangent", closest=None):
     """Skin weights of a garment from the body it is dressed on (robust transfer by inpainting).
 
     Args:
@@ -504,6 +506,7 @@ def transfer_weights(garment_points: np.ndarray, garment_triangles: np.ndarray, 
         smoothing_iterations: Jacobi passes around the inpainted region (0: none).
         max_influences: influences kept per vertex.
         laplacian: ``cotangent`` or ``uniform``, for the inpainting.
+        closest: :func:`closest_points` of the garment on the body, when already known.
 
     Returns:
         ``joint_indices (G, max_influences) int32`` into ``body.joint_names`` and
@@ -514,7 +517,7 @@ def transfer_weights(garment_points: np.ndarray, garment_triangles: np.ndarray, 
     """
     # 1. Closest-point weights, and which vertices may keep them.
     weights, matched = match_weights(garment_points, garment_triangles, body,
-                                     max_distance=max_distance, max_angle_deg=max_angle_deg)
+                                     max_distance=max_distance, max_angle_deg=max_angle_deg, closest=closest)
     # 2. Inpaint the rest over the garment mesh.
     weights = inpaint_weights(weights, matched, garment_points, garment_triangles, laplacian=laplacian)
     # 3. Smooth around what was inpainted, then keep the largest influences.
