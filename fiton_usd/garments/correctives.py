@@ -3,9 +3,9 @@
 A fitted garment is skinned with the body's own weights (``skinning.transfer_weights``), so it
 follows the skeleton; but linear blend skinning does not keep an offset surface outside the
 skin where joints fold. Raising the arms, the shoulder's skin rises up to 7 mm through a
-t-shirt that sat 3 mm above it at rest (``tools/eval_wardrobe.py``). A fix in the renderer
-(``garments.skinning.push_out_layers``) is invisible to other clients, so the fix is baked
-into the asset, as pose-space corrective shapes:
+t-shirt that sat 3 mm above it at rest (``tools/eval_wardrobe.py``). A fix applied when
+rendering is invisible to other clients, so the fix is baked into the asset, as pose-space
+corrective shapes:
 
 For each key pose ``k`` of a clip (skinning transforms ``T_k``, the posed skin and the posed
 layers beneath), the garment is skinned, pushed out of that collider by its margin, and the

@@ -12,8 +12,9 @@ Weights Transfer via Weight Inpainting*):
    largest weights are kept and normalised.
 
 Posed garments can still cut into the body (skinning is linear, the body's
-flesh is not): :func:`push_out_layers` moves such vertices out, innermost
-garment first, each outer layer also out of the layers below it.
+flesh is not): :func:`push_out_layers` moves such vertices out of given posed
+points, innermost garment first (the garment evaluation's measure); a look bakes
+the same fix into the asset as pose correctives (``garments.correctives``).
 
 Units: metres. Triangles are vertex-index triples; the body's are
 counter-clockwise seen from outside, a garment's may be wound either way.

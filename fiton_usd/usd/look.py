@@ -1,22 +1,30 @@
-"""Looks: an avatar dressed in fitted garments, one variant set per garment slot.
+"""Looks: an avatar dressed in fitted garments, one variant set per garment slot (a wardrobe).
 
 A look is two layers: ``looks/NAME.usda`` (readable text: the variant sets, the
 garment prims and their references) and beside it ``looks/NAME.fitted.usdc``, a
 crate file with the fitted garments' heavy arrays (points, normals, skin
-influences), which each garment variant references. It composes to::
+influences, pose correctives, the clips' corrective weights). It composes to::
 
-    /NAME                      Xform, kind assembly; references the avatar (relative path):
-                               FitOnAvatarAPI, Character, the "clip" variant set come with it
-      variant sets (strongest first) "full", "outer", "top", "bottom", each with "none"
-      plus one variant per fitted garment of that slot; a garment variant holds
+    /NAME                      Xform, kind assembly; references NAME.fitted.usdc</PoseCorrectiveWeights>
+                               (stronger) and the avatar (relative path): FitOnAvatarAPI,
+                               Character, the "clip" variant set come with it
+      variant sets (strongest first) "full", "outer", "top", "bottom", "feet", each with "none"
+      plus one variant per fitted garment of that slot (any number); a garment variant holds
         Character/Garments/<slot>          Xform, kind group
           <id>                             kind component, references NAME.fitted.usdc</<slot>/<id>>
-                                           (stronger) and the catalogue asset
+                                           (stronger) and the catalogue asset; optionally an
+                                           over of Looks/Fabric/PreviewSurface (a tint)
             Cloth                          over: the fitted points (skeleton space, float32),
                                            normals, extent, UsdSkelBindingAPI, skel:joints (the
                                            joints this mesh uses, its own order),
                                            primvars:skel:jointIndices/jointWeights (vertex,
-                                           elementSize n), skel:geomBindTransform identity
+                                           elementSize n), skel:geomBindTransform identity,
+                                           skel:blendShapes + BlendShape children: the pose
+                                           correctives (``garments.correctives``)
+        Character.xformOp:translate:floorLift   a shoe's variant: the sole's thickness
+
+    PoseCorrectiveWeights (in the fitted layer) overs Character/Animations/<clip>: the
+    avatar's blend-shape channels plus one per key pose, weight 1 at its key, 0 elsewhere.
 
 The skeleton stays bound once, on the avatar's ``Character`` SkelRoot; each garment
 mesh indexes it through its own ``skel:joints``. Every garment prim is a model
@@ -28,9 +36,9 @@ a top and a bottom. Each non-``none`` variant of ``full`` authors
 other opinion sets ``active`` there, and ``full`` is listed first in ``variantSets``
 (the strongest), so selecting a dress hides whatever ``top`` and ``bottom`` select.
 
-Selections authored on the look root default to the first garment given of each
-slot (``none`` when there is none); switch them in the session layer
-(``fiton render --variant top=tshirt``, ``fiton inspect --variant``).
+The selections authored on the look root are its default outfit (``default``, else the
+first garment given of each slot), named in ``customLayerData.fiton.default``; switch
+them in the session layer (``fiton render --variant top=tshirt``, ``fiton inspect --variant``).
 """
 
 from __future__ import annotations
